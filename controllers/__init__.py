@@ -4,7 +4,7 @@ The orchestrator looks controllers up by registered name (:mod:`controllers.regi
 each as a participant; see :mod:`controllers.base` for the contract.
 """
 
-from .base import Controller, ParameterError, Signal, make_config
-from .registry import create, names, register, spec
+from controllers.base import Controller, ParameterError, Signal, make_config
+from controllers.registry import create, names, register, spec
 
 __all__ = ["Controller", "ParameterError", "Signal", "make_config", "create", "names", "register", "spec"]

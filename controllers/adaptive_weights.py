@@ -55,8 +55,8 @@ import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from .base import ParameterError
-from .errors import PolicyTableError, RoadConditionError
+from controllers.base import ParameterError
+from controllers.errors import PolicyTableError, RoadConditionError
 
 __all__ = [
     "GRADE_DOMAIN_DEG",

@@ -38,7 +38,7 @@ from typing import Literal
 import numpy as np
 from scipy.signal import cont2discrete
 
-from .base import ParameterError
+from controllers.base import ParameterError
 
 __all__ = [
     "PARAMETER_SETS",

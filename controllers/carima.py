@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
-from .errors import ShapeError
+from controllers.errors import ShapeError
 
 __all__ = [
     "CarimaModel",

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .base import ParameterError
+from controllers.base import ParameterError
 
 __all__ = ["InputBounds", "InputConstraints"]
 

@@ -53,7 +53,7 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import ShapeError
+from controllers.errors import ShapeError
 
 __all__ = ["CostBuilder", "CostForm", "QuadraticCost"]
 

@@ -8,7 +8,7 @@ Parameter errors of a controller's configuration are :class:`controllers.base.Pa
 
 from __future__ import annotations
 
-from .base import ParameterError
+from controllers.base import ParameterError
 
 __all__ = [
     "InfeasibleQPError",

@@ -33,11 +33,11 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .base import ParameterError, Signal
-from .bicycle_model import PARAMETER_SETS, BicycleParameters, DiscreteModel, DiscreteModelCache
-from .lateral_estimator import AugmentedModel, KalmanCovariances, augment, kalman_gain
-from .lateral_qp import CondensedPrediction, LateralQP
-from .lateral_reference import (
+from controllers.base import ParameterError, Signal
+from controllers.bicycle_model import PARAMETER_SETS, BicycleParameters, DiscreteModel, DiscreteModelCache
+from controllers.lateral_estimator import AugmentedModel, KalmanCovariances, augment, kalman_gain
+from controllers.lateral_qp import CondensedPrediction, LateralQP
+from controllers.lateral_reference import (
     NO_OBSTACLE_CLEARANCE,
     LaneTransition,
     LateralReference,
@@ -45,8 +45,8 @@ from .lateral_reference import (
     Road,
     rectangle_clearance,
 )
-from .qp import QPResult, QPSettings, QPSolver
-from .registry import register
+from controllers.qp import QPResult, QPSettings, QPSolver
+from controllers.registry import register
 
 __all__ = ["PAPER_WEIGHTS", "SET_DEFAULTS", "LateralMPC", "LateralMPCConfig"]
 

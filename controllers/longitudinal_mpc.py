@@ -31,7 +31,7 @@ from typing import Literal
 
 import numpy as np
 
-from .adaptive_weights import (
+from controllers.adaptive_weights import (
     GRADE_PRIORITIES,
     GRADE_ROWS_DEG,
     SLIP_PRIORITIES,
@@ -41,14 +41,14 @@ from .adaptive_weights import (
     grade_table,
     slip_table,
 )
-from .base import ParameterError, Signal
-from .constraints import InputBounds, InputConstraints
-from .cost import CostBuilder, QuadraticCost
-from .errors import PolicyTableError
-from .prediction_model import ModelStructure, VehiclePredictor
-from .qp import _OSQP_INFTY, QPResult, QPSettings, QPSolver, ShiftPlan
-from .registry import register
-from .vehicle_model import VehicleParameters, speed_derivative
+from controllers.base import ParameterError, Signal
+from controllers.constraints import InputBounds, InputConstraints
+from controllers.cost import CostBuilder, QuadraticCost
+from controllers.errors import PolicyTableError
+from controllers.prediction_model import ModelStructure, VehiclePredictor
+from controllers.qp import _OSQP_INFTY, QPResult, QPSettings, QPSolver, ShiftPlan
+from controllers.registry import register
+from controllers.vehicle_model import VehicleParameters, speed_derivative
 
 __all__ = ["LongitudinalMPC", "LongitudinalMPCConfig"]
 

@@ -13,8 +13,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from .base import Signal
-from .registry import register
+from controllers.base import Signal
+from controllers.registry import register
 
 
 @dataclass(frozen=True)

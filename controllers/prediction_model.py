@@ -27,9 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import cont2discrete, ss2tf
 
-from .base import ParameterError
-from .carima import CarimaModel, PredictionBuilder, PredictionMatrices
-from .vehicle_model import AffineModel, VehicleParameters, linearise, speed_derivative, zoh_scalar
+from controllers.base import ParameterError
+from controllers.carima import CarimaModel, PredictionBuilder, PredictionMatrices
+from controllers.vehicle_model import AffineModel, VehicleParameters, linearise, speed_derivative, zoh_scalar
 
 __all__ = ["ModelStructure", "VehiclePredictor", "vehicle_carima"]
 

@@ -52,8 +52,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .base import make_config
-from .errors import InfeasibleQPError, ShapeError
+from controllers.base import make_config
+from controllers.errors import InfeasibleQPError, ShapeError
 
 __all__ = ["QPResult", "QPSettings", "QPSolver", "ShiftPlan", "upper_triangle_pattern"]
 

@@ -6,7 +6,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .base import Controller, did_you_mean, make_config
+from controllers.base import Controller, did_you_mean, make_config
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ def register(name: str, config_cls: type, description: str):
 
 def _load_builtin() -> None:
     # Importing the modules runs their @register decorators.
-    from . import pi_speed  # noqa: F401
+    from controllers import pi_speed  # noqa: F401
     for module in ("longitudinal_mpc", "lateral_mpc"):
         try:
             __import__(f"{__package__}.{module}")

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import cont2discrete
 
-from .base import ParameterError
+from controllers.base import ParameterError
 
 __all__ = [
     "AffineModel",

@@ -35,9 +35,9 @@ from typing import Literal
 
 import numpy as np
 
-from .connections import Connection
-from .errors import AlgebraicLoopError, NonFiniteOutputError, StepSizeError
-from .participant import Participant
+from cosim.connections import Connection
+from cosim.errors import AlgebraicLoopError, NonFiniteOutputError, StepSizeError
+from cosim.participant import Participant
 
 Ordering = Literal["gauss-seidel", "jacobi"]
 NaNPolicy = Literal["fail", "warn"]

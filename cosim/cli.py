@@ -13,7 +13,7 @@ from pathlib import Path
 
 
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
-    from .fmubuild import build_all
+    from cosim.fmubuild import build_all
 
     results = build_all(names=args.names or None, force=args.force, jobs=args.jobs)
     for result in results:
@@ -23,8 +23,8 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
 
 
 def _overrides(items: list[str]) -> dict[str, dict]:
-    from .errors import ConfigError, Problem
-    from .scenario import parse_override
+    from cosim.errors import ConfigError, Problem
+    from cosim.scenario import parse_override
 
     result: dict[str, dict] = {}
     problems = []
@@ -45,7 +45,7 @@ def _folder_name(name: str) -> str:
     component. (The name may come from an SSP archive, which must not choose where results go.)"""
     folder = Path(str(name)).name
     if folder in ("", ".", "..") or "\\" in folder:
-        from .errors import ConfigError, Problem
+        from cosim.errors import ConfigError, Problem
 
         raise ConfigError([Problem("--out", None, "", f"the run's name {name!r} cannot be a results folder "
                                                        f"name; give the folder with --out")])
@@ -53,12 +53,12 @@ def _folder_name(name: str) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .runner import run_system
-    from .scenario import load_system
+    from cosim.runner import run_system
+    from cosim.scenario import load_system
 
     overrides = _overrides(args.set)
     if args.file.lower().endswith(".ssp") or args.algorithm or args.step or args.stop:
-        from .ssp import load_run_system
+        from cosim.ssp import load_run_system
 
         system = load_run_system(args.file, overrides, step=args.step, stop=args.stop, algorithm=args.algorithm)
     else:
@@ -67,7 +67,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     formats = tuple(f.strip() for f in args.format.split(",")) if args.format else system.spec.formats
     unknown = [f for f in formats if f not in ("csv", "parquet")]
     if unknown:
-        from .errors import ConfigError, Problem
+        from cosim.errors import ConfigError, Problem
 
         raise ConfigError([Problem("--format", None, "", f"unknown result format(s) {', '.join(unknown)}; "
                                                          f"use csv and/or parquet")])
@@ -76,7 +76,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = run_system(system, out, formats, overrides, progress=not args.quiet)
     meta = result.metadata
     if args.plot:
-        from .plot import plot_results
+        from cosim.plot import plot_results
 
         plot_results(out)
     if not result.ok:
@@ -90,7 +90,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from .ssp import export_ssp
+    from cosim.ssp import export_ssp
 
     report = export_ssp(args.file, args.out, _overrides(args.set))
     print(f"{report.path}: {len(report.components)} components "
@@ -102,7 +102,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_controller(args: argparse.Namespace) -> int:
-    from .controller_fmu import build_controller_fmu, parse_assignments
+    from cosim.controller_fmu import build_controller_fmu, parse_assignments
 
     path = build_controller_fmu(args.name, args.out, parse_assignments(args.set))
     print(path)
@@ -110,8 +110,8 @@ def _cmd_export_controller(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from .algorithm import FixedStepAlgorithm
-    from .scenario import load_system
+    from cosim.algorithm import FixedStepAlgorithm
+    from cosim.scenario import load_system
 
     system = load_system(args.file, _overrides(args.set))
     spec = system.spec
@@ -123,7 +123,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from .fmu_archive import read_fmu_info
+    from cosim.fmu_archive import read_fmu_info
 
     info = read_fmu_info(args.fmu)
     print(f"{info.path.name}: {info.model_name} (FMI {info.fmi_version}.0)")
@@ -149,7 +149,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .plot import plot_results
+    from cosim.plot import plot_results
 
     try:
         target = plot_results(args.results, args.out, args.signals or None)
@@ -161,7 +161,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .compare import run_comparison
+    from cosim.compare import run_comparison
 
     summary = run_comparison(args.file, args.out, progress=not args.quiet)
     if not args.quiet:
@@ -171,8 +171,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from .validate import run_suite
-    from .validate.report import counts
+    from cosim.validate import run_suite
+    from cosim.validate.report import counts
 
     result = run_suite(args.suite, args.out, workers=args.workers, dask=args.dask, resume=args.resume,
                        progress=not args.quiet)
@@ -195,7 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Co-simulation of vehicle plant FMUs with model-predictive controllers.",
         epilog="Run 'cosim COMMAND --help' for the options of a command.",
     )
-    from . import __version__
+    from cosim import __version__
 
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
     parser.add_argument("--verbose", "-v", action="store_true", help="log FMU messages and debug output")
@@ -322,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="cosim: %(levelname)s: %(name)s: %(message)s")
-    from .errors import CosimError
+    from cosim.errors import CosimError
 
     try:
         return args.func(args)

@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError, Problem
-from .scenario.loader import load_yaml
-from .scenario.reader import DocumentReader, join
+from cosim.errors import ConfigError, Problem
+from cosim.scenario.loader import load_yaml
+from cosim.scenario.reader import DocumentReader, join
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ class Comparison:
 
 def load_comparison(path: Path | str) -> Comparison:
     """Read and check a comparison file; ConfigError listing every problem."""
-    from .figures import FIGURES
+    from cosim.figures import FIGURES
 
     path = Path(path)
     data = load_yaml(path)
@@ -100,9 +100,9 @@ def cost_reduction(reference_cost: float, baseline_cost: float) -> float:
 def _run_all(comparison: Comparison, out: Path, progress: bool):
     """Run every variant. A run that fails stays in the comparison: its metrics are computed on
     the steps it completed and its row says how it failed (a controller that gives up is a result)."""
-    from .metrics import compute_metrics
-    from .runner import run_system
-    from .scenario import load_system
+    from cosim.metrics import compute_metrics
+    from cosim.runner import run_system
+    from cosim.scenario import load_system
 
     results = {}
     for run in comparison.runs:
@@ -185,7 +185,7 @@ def run_comparison(path: Path | str, out: Path | str, progress: bool = False) ->
     """Run every run of the comparison file, write the table, the figure and the summary."""
     import pandas as pd
 
-    from .figures import FIGURES
+    from cosim.figures import FIGURES
 
     comparison = load_comparison(path)
     out = Path(out)

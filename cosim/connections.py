@@ -16,8 +16,8 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from .errors import did_you_mean
-from .participant import Participant
+from cosim.errors import did_you_mean
+from cosim.participant import Participant
 
 # (from unit, to unit) -> scale; the reverse direction is derived.
 _KNOWN_SCALES = {

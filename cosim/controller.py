@@ -15,8 +15,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .errors import ControllerError
-from .participant import Buffers, Variable
+from cosim.errors import ControllerError
+from cosim.participant import Buffers, Variable
 
 
 class ControllerParticipant:

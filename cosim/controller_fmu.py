@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import CosimError
+from cosim.errors import CosimError
 
 SLAVE_MODULE = "cosim_controller_{name}"  # one module name per controller: pythonfmu imports the
 # FMU's slave module by name, so two different controller FMUs in one process must not share one
@@ -78,7 +78,7 @@ class ControllerInterface:
         return {s.name: s.fmi_name for s in self.outputs}
 
     def to_json(self) -> dict:
-        from . import __version__
+        from cosim import __version__
 
         return {
             "controller": self.controller, "model_name": self.model_name,
@@ -170,7 +170,7 @@ def controller_interface(name: str, parameters: Mapping[str, Any] | None = None)
     if clashes:
         raise ControllerFMUError(f"controller '{name}': parameter and signal names clash in the FMU: "
                                  f"{', '.join(clashes)}")
-    from . import __version__
+    from cosim import __version__
 
     description = (f"cosim controller '{name}' ({spec.description}) as an FMI 2.0 Co-Simulation FMU. "
                    f"REQUIRES a Python (>= 3.11) with cosim {__version__} or newer installed on the "
@@ -228,8 +228,8 @@ def _pythonfmu_build(builder, script: Path, out: Path, project_files: list[Path]
 def parse_assignments(items) -> dict[str, Any]:
     """``["ny=30", "weights=fixed"]`` -> ``{"ny": 30, "weights": "fixed"}``; values as a run file
     reads them (:func:`cosim.scenario.loader.parse_set_value`, the parser of every ``--set``)."""
-    from .errors import ConfigError, Problem
-    from .scenario.loader import parse_set_value
+    from cosim.errors import ConfigError, Problem
+    from cosim.scenario.loader import parse_set_value
 
     result: dict[str, Any] = {}
     problems = []

@@ -12,9 +12,9 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
-from .algorithm import FixedStepAlgorithm
-from .errors import StepSizeError
-from .time import TimeResolutionError, to_seconds, to_ticks
+from cosim.algorithm import FixedStepAlgorithm
+from cosim.errors import StepSizeError
+from cosim.time import TimeResolutionError, to_seconds, to_ticks
 
 
 class Observer(Protocol):

@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from . import fmu_pool
-from .errors import FMICallError, FMUError
-from .fmu_archive import FMUInfo, read_fmu_info, safe_extract
-from .participant import Buffers, Variable
+from cosim import fmu_pool
+from cosim.errors import FMICallError, FMUError
+from cosim.fmu_archive import FMUInfo, read_fmu_info, safe_extract
+from cosim.participant import Buffers, Variable
 
 _STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 _SETTABLE_CAUSALITIES = {"parameter", "input", "structuralParameter"}

@@ -19,8 +19,8 @@ import zipfile
 from dataclasses import dataclass, replace
 from pathlib import Path, PurePosixPath
 
-from .errors import FMUError, UnsafeArchiveError
-from .participant import Variable
+from cosim.errors import FMUError, UnsafeArchiveError
+from cosim.participant import Variable
 
 log = logging.getLogger("cosim.fmu")
 

@@ -144,7 +144,7 @@ def lateral_metrics(frame, system, options: Mapping[str, Any]) -> dict[str, floa
     delta_cmd = col(f"{c}.delta_cmd")[decided]
     rates = np.abs(np.diff(np.concatenate([[0.0], delta_cmd]))) / sample
     actual = col(f"{a}.delta")
-    from .validate.criteria import overshoot_of, settling_time_of
+    from cosim.validate.criteria import overshoot_of, settling_time_of
 
     settling = settling_time_of(t, Y, target, band)
     overshoot = overshoot_of(Y, target)

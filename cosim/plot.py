@@ -59,7 +59,7 @@ def plot_results(path: Path | str, out: Path | str | None = None, signals: list[
     meta = _metadata(path)
     kind = (meta.get("metrics_kind") or "") if layout == "auto" and not signals else ""
     if kind:
-        from .figures import FIGURES
+        from cosim.figures import FIGURES
 
         frame = read_results(path)
         target = Path(out) if out is not None else (path if path.is_dir() else path.parent) / "results.png"

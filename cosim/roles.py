@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .connections import normalise_unit
+from cosim.connections import normalise_unit
 
 
 @dataclass(frozen=True)

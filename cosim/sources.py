@@ -23,8 +23,8 @@ from typing import Literal
 
 import numpy as np
 
-from .participant import Buffers, Variable
-from .time import TICKS_PER_SECOND, to_seconds
+from cosim.participant import Buffers, Variable
+from cosim.time import TICKS_PER_SECOND, to_seconds
 
 Interpolation = Literal["linear", "step"]
 

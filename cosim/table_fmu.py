@@ -15,8 +15,8 @@ import re
 import tempfile
 from pathlib import Path
 
-from .controller_fmu import ControllerFMUError, _pythonfmu_build
-from .sources import SourceParticipant
+from cosim.controller_fmu import ControllerFMUError, _pythonfmu_build
+from cosim.sources import SourceParticipant
 
 SLAVE_MODULE = "cosim_table_{name}"  # one module name per source (see cosim.controller_fmu)
 
@@ -35,7 +35,7 @@ def build_table_fmu(source: SourceParticipant, out: Path | str, hold: float | No
         from pythonfmu import FmuBuilder
     except ImportError as exc:
         raise ControllerFMUError(f"packaging a source needs pythonfmu (pip install pythonfmu): {exc}") from None
-    from . import __version__
+    from cosim import __version__
 
     model = model_name_of(source.name)
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", model):

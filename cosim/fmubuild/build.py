@@ -27,10 +27,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from ..errors import FMUBuildError
-from .ccode import variables_c, variables_h
-from .definition import ModelDefinition, load_definition
-from .modeldescription import fmi2_model_description, fmi3_build_description, fmi3_model_description
+from cosim.errors import FMUBuildError
+from cosim.fmubuild.ccode import variables_c, variables_h
+from cosim.fmubuild.definition import ModelDefinition, load_definition
+from cosim.fmubuild.modeldescription import fmi2_model_description, fmi3_build_description, fmi3_model_description
 
 FMIVersion = Literal[2, 3]
 

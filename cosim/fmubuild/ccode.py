@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 
-from .definition import ModelDefinition, Variable
-from .modeldescription import number
+from cosim.fmubuild.definition import ModelDefinition, Variable
+from cosim.fmubuild.modeldescription import number
 
 _CAUSALITY = {
     "parameter": "CAUSALITY_PARAMETER", "calculatedParameter": "CAUSALITY_CALCULATED_PARAMETER",

@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 
-from ..errors import FMUBuildError
-from .units import UNITS
+from cosim.errors import FMUBuildError
+from cosim.fmubuild.units import UNITS
 
 Causality = Literal["parameter", "calculatedParameter", "input", "output", "local", "independent"]
 Variability = Literal["constant", "fixed", "tunable", "discrete", "continuous"]
@@ -184,8 +184,8 @@ class ModelDefinition:
 
 def load_definition(path: Path) -> ModelDefinition:
     """Read and check ``path`` (a model.yaml); raise FMUBuildError listing every problem."""
-    from ..errors import ConfigError
-    from ..scenario.loader import load_yaml
+    from cosim.errors import ConfigError
+    from cosim.scenario.loader import load_yaml
 
     path = Path(path)
     try:  # the run files' reader: safe, YAML 1.2 floats (1e-3), duplicate keys are errors

@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 
-from ..xsd import xs_double
-from .definition import ModelDefinition, Variable
-from .units import UNITS
+from cosim.xsd import xs_double
+from cosim.fmubuild.definition import ModelDefinition, Variable
+from cosim.fmubuild.units import UNITS
 
 GENERATION_TOOL = "cosim.fmubuild"
 

@@ -6,8 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..algorithm import FixedStepAlgorithm
-from .sinks import ResultSink
+from cosim.algorithm import FixedStepAlgorithm
+from cosim.observers.sinks import ResultSink
 
 
 class Recorder:

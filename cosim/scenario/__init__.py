@@ -1,7 +1,7 @@
 """Run files: safe YAML with line numbers -> checked dataclasses -> a system ready to run."""
 
-from .build import System, apply_overrides, build_system, parse_override
-from .schema import RunSpec, load_run, parse_run_text
+from cosim.scenario.build import System, apply_overrides, build_system, parse_override
+from cosim.scenario.schema import RunSpec, load_run, parse_run_text
 
 __all__ = ["System", "RunSpec", "apply_overrides", "build_system", "load_run", "parse_override",
            "parse_run_text", "load_system"]
@@ -14,7 +14,7 @@ def load_system(path, overrides=None) -> System:
     component as an FMU participant).
     """
     if str(path).lower().endswith(".ssp"):
-        from ..ssp import load_ssp_run
+        from cosim.ssp import load_ssp_run
 
         spec = load_ssp_run(path)
     else:

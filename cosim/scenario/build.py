@@ -13,16 +13,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from ..connections import Connection, Endpoint, check_connections
-from ..errors import ConfigError, FMUError, Problem, did_you_mean
-from ..fmu import FMUParticipant, check_start_value
-from ..fmu_archive import FMUInfo, read_fmu_info
-from ..roles import ROLES, Role, interface_problems
-from ..sources import Profile, SourceParticipant, read_csv_profile
-from ..time import step_ratio, to_ticks
-from .loader import parse_set_value
-from .reader import DocumentReader, join
-from .schema import ParticipantSpec, RunSpec, SignalSpec
+from cosim.connections import Connection, Endpoint, check_connections
+from cosim.errors import ConfigError, FMUError, Problem, did_you_mean
+from cosim.fmu import FMUParticipant, check_start_value
+from cosim.fmu_archive import FMUInfo, read_fmu_info
+from cosim.roles import ROLES, Role, interface_problems
+from cosim.sources import Profile, SourceParticipant, read_csv_profile
+from cosim.time import step_ratio, to_ticks
+from cosim.scenario.loader import parse_set_value
+from cosim.scenario.reader import DocumentReader, join
+from cosim.scenario.schema import ParticipantSpec, RunSpec, SignalSpec
 
 
 @dataclass
@@ -103,7 +103,7 @@ def apply_overrides(spec: RunSpec, overrides: Mapping[str, Mapping[str, Any]]) -
 
 def _profile(signal: SignalSpec) -> Profile:
     if signal.profile == "constant":
-        from ..sources import constant
+        from cosim.sources import constant
 
         return constant(signal.value if signal.value is not None else 0.0)
     if signal.profile == "csv":
@@ -156,7 +156,7 @@ def _build_controller(spec: ParticipantSpec, out: _Collector):
     import controllers
     from controllers.base import ParameterError
 
-    from ..controller import ControllerParticipant
+    from cosim.controller import ControllerParticipant
 
     try:
         registered = controllers.spec(spec.controller)
@@ -183,7 +183,7 @@ def _build_controller(spec: ParticipantSpec, out: _Collector):
 
 def _time_grid(spec: RunSpec, out: _Collector) -> tuple[int | None, int | None]:
     """The communication step and the run length in ticks, or None where they are invalid."""
-    from ..time import TimeResolutionError
+    from cosim.time import TimeResolutionError
 
     ticks = {}
     for key in ("start", "stop", "step"):
@@ -283,7 +283,7 @@ def _record_list(spec: RunSpec, participants: dict[str, Any], out: _Collector) -
 def build_system(spec: RunSpec) -> System:
     """Check everything and build the participants; ConfigError listing every problem."""
     if any(p.kind == "ssp" for p in spec.participants):
-        from ..ssp import expand_ssp_participants
+        from cosim.ssp import expand_ssp_participants
 
         spec = expand_ssp_participants(spec)  # ssp: participants -> their FMUs and connections
     out = _Collector(spec)
@@ -325,7 +325,7 @@ def build_system(spec: RunSpec) -> System:
 
     recorded = _record_list(spec, participants, out)
     if spec.metrics is not None and not out.problems:
-        from ..metrics import METRICS
+        from cosim.metrics import METRICS
 
         missing = [s for s in METRICS[spec.metrics["kind"]].required(spec.metrics) if s not in recorded]
         if missing:

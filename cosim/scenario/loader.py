@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from ..errors import ConfigError, Problem
+from cosim.errors import ConfigError, Problem
 
 
 class LineDict(dict):

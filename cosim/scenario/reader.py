@@ -11,8 +11,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-from ..errors import ConfigError, Problem, did_you_mean
-from .loader import LineDict, LineList
+from cosim.errors import ConfigError, Problem, did_you_mean
+from cosim.scenario.loader import LineDict, LineList
 
 _MISSING = object()
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .loader import LineDict, load_yaml, parse_yaml
-from .reader import DocumentReader, join
+from cosim.scenario.loader import LineDict, load_yaml, parse_yaml
+from cosim.scenario.reader import DocumentReader, join
 
 NAME_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 PROFILE_KINDS = ("piecewise_linear", "step", "constant", "csv")
@@ -267,7 +267,7 @@ def _connection(reader: DocumentReader, node: Any, path: str, line: int | None) 
 def _metrics(reader: DocumentReader, top: LineDict) -> dict[str, Any] | None:
     if "metrics" not in top:
         return None
-    from ..metrics import METRICS
+    from cosim.metrics import METRICS
 
     node = top["metrics"]
     if isinstance(node, str):

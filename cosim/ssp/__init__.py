@@ -8,7 +8,7 @@
 See ``docs/exchange.md``.
 """
 
-from .export import ExportReport, SSPExportError, export_ssp
+from cosim.ssp.export import ExportReport, SSPExportError, export_ssp
 
 __all__ = [
     "ExportReport",
@@ -21,13 +21,13 @@ __all__ = [
 
 
 def load_ssp_run(*args, **kwargs):
-    from .importer import load_ssp_run as _load
+    from cosim.ssp.importer import load_ssp_run as _load
 
     return _load(*args, **kwargs)
 
 
 def expand_ssp_participants(*args, **kwargs):
-    from .importer import expand_ssp_participants as _expand
+    from cosim.ssp.importer import expand_ssp_participants as _expand
 
     return _expand(*args, **kwargs)
 
@@ -37,11 +37,11 @@ def load_run_system(path, overrides=None, step=None, stop=None, algorithm=None):
     from dataclasses import replace
     from pathlib import Path
 
-    from ..errors import ConfigError, Problem
-    from ..scenario import apply_overrides, build_system, load_run
+    from cosim.errors import ConfigError, Problem
+    from cosim.scenario import apply_overrides, build_system, load_run
 
     if str(path).lower().endswith(".ssp"):
-        from .importer import load_ssp_run as _load
+        from cosim.ssp.importer import load_ssp_run as _load
 
         spec = _load(Path(path), step=step, stop=stop, algorithm=algorithm)
     else:

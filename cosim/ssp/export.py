@@ -38,10 +38,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import CosimError
-from ..xsd import xs_double
-from .units import KNOWN
-from .xml import NS
+from cosim.errors import CosimError
+from cosim.xsd import xs_double
+from cosim.ssp.units import KNOWN
+from cosim.ssp.xml import NS
 
 log = logging.getLogger("cosim.ssp")
 
@@ -150,7 +150,7 @@ def export_ssp(run_file: Path | str, out: Path | str,
         import pyssp_standard  # noqa: F401
     except ImportError as exc:
         raise SSPExportError(f"SSP export needs pyssp_standard (pip install pyssp-standard): {exc}") from None
-    from ..scenario import load_system
+    from cosim.scenario import load_system
 
     system = load_system(run_file, overrides)
     out = Path(out)
@@ -175,12 +175,12 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
     from pyssp_standard.ssd import System as SSDSystem
     from pyssp_standard.unit import BaseUnit, Unit
 
-    from ..controller import ControllerParticipant
-    from ..controller_fmu import build_controller_fmu, controller_interface
-    from ..fmu import FMUParticipant
-    from ..sources import SourceParticipant
-    from ..table_fmu import build_table_fmu
-    from . import schema
+    from cosim.controller import ControllerParticipant
+    from cosim.controller_fmu import build_controller_fmu, controller_interface
+    from cosim.fmu import FMUParticipant
+    from cosim.sources import SourceParticipant
+    from cosim.table_fmu import build_table_fmu
+    from cosim.ssp import schema
 
     spec = system.spec
     resources = root / "resources"
@@ -333,7 +333,7 @@ def _post_process(path: Path, hints: dict[str, float]) -> None:
     writes no annotations)."""
     from lxml import etree
 
-    from .xml import parse, tag
+    from cosim.ssp.xml import parse, tag
 
     tree = parse(path)
     root = tree.getroot()

@@ -38,7 +38,7 @@ class ExternalRun:
 
 def experiment(ssp: Path | str) -> tuple[float, float, float]:
     """``(start, stop, step)`` of an .ssp (DefaultExperiment and the step annotations)."""
-    from .importer import read_ssp
+    from cosim.ssp.importer import read_ssp
 
     system = read_ssp(Path(ssp))
     if system.step is None or system.stop is None:

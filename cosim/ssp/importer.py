@@ -48,12 +48,12 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import unquote
 
-from ..connections import normalise_unit
-from ..errors import ConfigError, FMUError, Problem, did_you_mean
-from ..fmu_archive import FMUInfo, read_fmu_info, safe_extract
-from ..scenario.schema import NAME_PATTERN, ConnectionSpec, ParticipantSpec, RunSpec, TimeSpec
-from .units import BASE, KNOWN, UnitDef, conversion
-from .xml import parse, qname
+from cosim.connections import normalise_unit
+from cosim.errors import ConfigError, FMUError, Problem, did_you_mean
+from cosim.fmu_archive import FMUInfo, read_fmu_info, safe_extract
+from cosim.scenario.schema import NAME_PATTERN, ConnectionSpec, ParticipantSpec, RunSpec, TimeSpec
+from cosim.ssp.units import BASE, KNOWN, UnitDef, conversion
+from cosim.ssp.xml import parse, qname
 
 log = logging.getLogger("cosim.ssp")
 
@@ -285,7 +285,7 @@ def read_ssp(ssp: Path | str, prefix: str = "", overrides: Mapping[str, Any] | N
 def _schema_notes(ssd_path: Path, reader: _Reader) -> None:
     """Schema violations are logged, not fatal: the semantic reader names what matters."""
     try:
-        from .schema import schema_problems
+        from cosim.ssp.schema import schema_problems
 
         for problem in schema_problems(ssd_path, "ssd"):
             log.warning("%s: does not validate against the SSP schema: %s", reader.where, problem)

@@ -12,7 +12,7 @@ import functools
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import CosimError
+from cosim.errors import CosimError
 
 SCHEMA_FILES = {"ssd": "SystemStructureDescription.xsd", "ssv": "SystemStructureParameterValues.xsd"}
 
@@ -52,7 +52,7 @@ def schema_dir(version: str = "1.0") -> Path:
 def _schema(kind: str, version: str):
     from lxml import etree
 
-    from .xml import parser
+    from cosim.ssp.xml import parser
 
     path = schema_dir(version) / SCHEMA_FILES[kind]
     return etree.XMLSchema(etree.parse(str(path), parser()))
@@ -60,7 +60,7 @@ def _schema(kind: str, version: str):
 
 def schema_problems(path: Path | str, kind: str = "ssd") -> list[SchemaProblem]:
     """Every schema violation of the file (``kind``: ``ssd`` or ``ssv``); empty if valid."""
-    from .xml import parse
+    from cosim.ssp.xml import parse
 
     tree = parse(Path(path))
     version = tree.getroot().get("version", "1.0")

@@ -32,7 +32,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
 
-from .suite import RunTask
+from cosim.validate.suite import RunTask
 
 
 @dataclass(frozen=True)
@@ -62,10 +62,10 @@ def _frame_bytes(frame) -> bytes:
 
 def execute_task(task: RunTask) -> RunOutcome:
     """Run one task in this process (with FMU reuse) and return its outcome."""
-    from .. import fmu_pool
-    from ..runner import run_system
-    from ..scenario import build_system
-    from .suite import apply_variant, parsed_run
+    from cosim import fmu_pool
+    from cosim.runner import run_system
+    from cosim.scenario import build_system
+    from cosim.validate.suite import apply_variant, parsed_run
 
     fmu_pool.enable(os.environ.get("COSIM_FMU_REUSE", "1") != "0")
     worker = f"{os.uname().nodename}:{os.getpid()}"
@@ -133,7 +133,7 @@ def run_local(tasks: Iterable[RunTask], workers: int, on_outcome: Callable[[RunO
 
 def run_in_process(tasks: Iterable[RunTask], on_outcome: Callable[[RunOutcome], None]) -> None:
     """Run tasks one by one in this process (``--workers 0``: no isolation, for debugging)."""
-    from .. import fmu_pool
+    from cosim import fmu_pool
 
     was_enabled = fmu_pool.enabled()
     try:

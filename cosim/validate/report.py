@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .criteria import Criterion, Outcome, resolve_signal
+from cosim.validate.criteria import Criterion, Outcome, resolve_signal
 
 
 @dataclass(frozen=True)

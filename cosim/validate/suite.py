@@ -43,12 +43,12 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, Problem
-from ..fmu_archive import sha256_of
-from ..scenario.loader import LineDict, load_yaml
-from ..scenario.reader import DocumentReader, join
-from ..scenario.schema import ConnectionSpec, RunSpec, parse_run_text
-from .criteria import Criterion, CriterionError, parse_criterion
+from cosim.errors import ConfigError, Problem
+from cosim.fmu_archive import sha256_of
+from cosim.scenario.loader import LineDict, load_yaml
+from cosim.scenario.reader import DocumentReader, join
+from cosim.scenario.schema import ConnectionSpec, RunSpec, parse_run_text
+from cosim.validate.criteria import Criterion, CriterionError, parse_criterion
 
 _VARIANT_KEYS = ("label", "set", "fmu", "connect", "run")
 
@@ -95,7 +95,7 @@ def parsed_run(text: str, file: str) -> RunSpec:
 
 def apply_variant(spec: RunSpec, task: RunTask) -> RunSpec:
     """The run spec with the task's FMU swaps, re-wirings and parameter overrides applied."""
-    from ..scenario.build import apply_overrides
+    from cosim.scenario.build import apply_overrides
 
     participants = tuple(replace(p, fmu=Path(task.fmus[p.name])) if p.name in task.fmus else p
                          for p in spec.participants)
@@ -352,10 +352,10 @@ def check_suite(suite: Suite) -> None:
     (an FMU without a parameter the suite sets, a swap of a participant that is not an FMU, a
     re-wiring that closes an algebraic loop) is found before anything runs.
     """
-    from ..algorithm import FixedStepAlgorithm
-    from ..errors import CosimError
-    from ..scenario.build import build_system
-    from .criteria import check_signals
+    from cosim.algorithm import FixedStepAlgorithm
+    from cosim.errors import CosimError
+    from cosim.scenario.build import build_system
+    from cosim.validate.criteria import check_signals
 
     problems: list[Problem] = []
     suite_file = str(suite.file)
