@@ -34,7 +34,8 @@ SIGNALS = ["plant.v", "mpc.u"]
 
 def cosim_yaml(algorithm: str):
     from cosim.runner import run_system
-    from cosim.scenario import build_system, load_run
+    from cosim.system import build_system
+    from cosim.scenario import load_run
 
     def run():
         result = run_system(build_system(replace(load_run(YAML), algorithm=algorithm)))
@@ -45,7 +46,7 @@ def cosim_yaml(algorithm: str):
 
 def cosim_ssp(ssp: Path, algorithm: str):
     from cosim.runner import run_system
-    from cosim.ssp import load_run_system
+    from cosim.system import load_run_system
 
     def run():
         result = run_system(load_run_system(ssp, algorithm=algorithm))
@@ -55,13 +56,13 @@ def cosim_ssp(ssp: Path, algorithm: str):
 
 
 def ecos(ssp: Path):
-    from cosim.ssp.external import run_in_ecos
+    from cosim.export.external import run_in_ecos
 
     return lambda: run_in_ecos(ssp, SIGNALS).values["plant.v"]
 
 
 def libcosim(ssp: Path):
-    from cosim.ssp.external import run_in_libcosim
+    from cosim.export.external import run_in_libcosim
 
     return lambda: run_in_libcosim(ssp, SIGNALS).values["plant.v"]
 
@@ -74,7 +75,7 @@ def main() -> None:
     import numpy as np
 
     from cosim.fmubuild import build_all
-    from cosim.ssp import export_ssp
+    from cosim.export.ssp import export_ssp
 
     build_all()
     ssp = export_ssp(YAML, Path(tempfile.mkdtemp(prefix="bench-exchange-")) / "paper1.ssp").path

@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from lateral_plant import closed_loop, closed_loop_spectral_radius, lateral_extent, with_stiffness
 
-from controllers.bicycle_model import PARAMETER_SETS
+from controllers.lateral.bicycle_model import PARAMETER_SETS
 
 SMALL = {"parameter_set": "small_car"}
 CAR = {"parameter_set": "passenger_car"}

@@ -55,8 +55,8 @@ import osqp
 import scipy.sparse as sp
 
 import controllers
-from controllers.longitudinal_mpc import LongitudinalMPC
-from controllers.vehicle_model import VehicleParameters, acceleration
+from controllers.longitudinal.mpc import LongitudinalMPC
+from controllers.longitudinal.vehicle_model import VehicleParameters, acceleration
 
 
 def road(t: float) -> tuple[float, float, float]:

@@ -8,7 +8,7 @@ Only the stepping loop is timed (instantiation and initialisation are not), best
 FMUs) and the ratio to the plain fmpy loop.
 
 * plain fmpy: ``FMU2Slave.setReal / doStep / getReal`` per FMU per step (fmpy's Python API);
-* cosim: :class:`cosim.execution.Execution` over the FMU participants, with a constant source,
+* cosim: :class:`cosim.master.execution.Execution` over the FMU participants, with a constant source,
   Gauss-Seidel, recording ``actuator.delta``, ``plant.y`` and ``plant.psi`` every step;
 * cosim (no recording): the same without an observer;
 * libcosim: ``libcosimpy`` ``CosimExecution.step(n)`` with the two FMUs connected;
@@ -75,10 +75,11 @@ def plain_fmpy(stepper, bicycle, steps):
 
 
 def cosim_run(stepper, bicycle, steps, record=True):
-    from cosim.algorithm import FixedStepAlgorithm
-    from cosim.execution import Execution
+    from cosim.master.algorithm import FixedStepAlgorithm
+    from cosim.master.execution import Execution
     from cosim.observers import Recorder
-    from cosim.scenario import build_system, parse_run_text
+    from cosim.system import build_system
+    from cosim.scenario import parse_run_text
 
     text = textwrap.dedent(f"""\
         time: {{stop: {steps * H}, step: {H}}}

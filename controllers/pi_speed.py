@@ -14,7 +14,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from controllers.base import Signal
-from controllers.registry import register
 
 
 @dataclass(frozen=True)
@@ -36,7 +35,6 @@ class PISpeedConfig:
             raise ValueError(f"u_min ({self.u_min}) must be below u_max ({self.u_max})")
 
 
-@register("pi_speed", PISpeedConfig, "PI speed controller with anti-windup and grade feed-forward")
 class PISpeedController:
     """PI speed tracking for the longitudinal point-mass plant."""
 

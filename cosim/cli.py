@@ -24,7 +24,7 @@ def _cmd_build_fmus(args: argparse.Namespace) -> int:
 
 def _overrides(items: list[str]) -> dict[str, dict]:
     from cosim.errors import ConfigError, Problem
-    from cosim.scenario import parse_override
+    from cosim.system import parse_override
 
     result: dict[str, dict] = {}
     problems = []
@@ -54,11 +54,11 @@ def _folder_name(name: str) -> str:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.runner import run_system
-    from cosim.scenario import load_system
+    from cosim.system import load_system
 
     overrides = _overrides(args.set)
     if args.file.lower().endswith(".ssp") or args.algorithm or args.step or args.stop:
-        from cosim.ssp import load_run_system
+        from cosim.system import load_run_system
 
         system = load_run_system(args.file, overrides, step=args.step, stop=args.stop, algorithm=args.algorithm)
     else:
@@ -76,7 +76,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = run_system(system, out, formats, overrides, progress=not args.quiet)
     meta = result.metadata
     if args.plot:
-        from cosim.plot import plot_results
+        from cosim.report.plot import plot_results
 
         plot_results(out)
     if not result.ok:
@@ -90,7 +90,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    from cosim.ssp import export_ssp
+    from cosim.export.ssp import export_ssp
 
     report = export_ssp(args.file, args.out, _overrides(args.set))
     print(f"{report.path}: {len(report.components)} components "
@@ -102,7 +102,7 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_controller(args: argparse.Namespace) -> int:
-    from cosim.controller_fmu import build_controller_fmu, parse_assignments
+    from cosim.export.controller_fmu import build_controller_fmu, parse_assignments
 
     path = build_controller_fmu(args.name, args.out, parse_assignments(args.set))
     print(path)
@@ -110,8 +110,8 @@ def _cmd_export_controller(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from cosim.algorithm import FixedStepAlgorithm
-    from cosim.scenario import load_system
+    from cosim.master.algorithm import FixedStepAlgorithm
+    from cosim.system import load_system
 
     system = load_system(args.file, _overrides(args.set))
     spec = system.spec
@@ -123,7 +123,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from cosim.fmu_archive import read_fmu_info
+    from cosim.participants.fmu_archive import read_fmu_info
 
     info = read_fmu_info(args.fmu)
     print(f"{info.path.name}: {info.model_name} (FMI {info.fmi_version}.0)")
@@ -149,7 +149,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from cosim.plot import plot_results
+    from cosim.report.plot import plot_results
 
     try:
         target = plot_results(args.results, args.out, args.signals or None)
@@ -161,7 +161,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from cosim.compare import run_comparison
+    from cosim.studies.compare import run_comparison
 
     summary = run_comparison(args.file, args.out, progress=not args.quiet)
     if not args.quiet:

@@ -25,10 +25,10 @@ from importlib import metadata as _metadata
 from pathlib import Path
 from typing import Any
 
-from cosim.algorithm import FixedStepAlgorithm
-from cosim.execution import Execution
+from cosim.master.algorithm import FixedStepAlgorithm
+from cosim.master.execution import Execution
 from cosim.observers import CsvSink, ParquetSink, Recorder
-from cosim.scenario.build import System
+from cosim.system.build import System
 
 _PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "osqp", "pandas", "pyarrow", "pyyaml", "matplotlib")
 
@@ -214,7 +214,7 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
     frame = recorder.frame()
     metrics = None
     if error is None and spec.metrics is not None:
-        from cosim.metrics import compute_metrics
+        from cosim.report.metrics import compute_metrics
 
         metrics = compute_metrics(frame, system, spec.metrics)
         if out is not None:

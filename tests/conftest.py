@@ -61,7 +61,7 @@ def test_fmus(tmp_path_factory) -> dict[str, Path]:
 @pytest.fixture(scope="session")
 def paper1_ssp(built_fmus, tmp_path_factory):
     """``scenarios/paper1_adaptive.yaml`` exported with ``cosim export-ssp`` (once per session)."""
-    from cosim.ssp import export_ssp
+    from cosim.export.ssp import export_ssp
 
     out = tmp_path_factory.mktemp("ssp") / "paper1_adaptive.ssp"
     report = export_ssp(SCENARIOS / "paper1_adaptive.yaml", out)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.participant import Buffers, Variable
+from cosim.master.participant import Buffers, Variable
 
 
 class FakeParticipant:

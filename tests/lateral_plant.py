@@ -22,9 +22,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 import controllers
-from controllers.bicycle_model import PARAMETER_SETS, BicycleParameters
+from controllers.lateral.bicycle_model import PARAMETER_SETS, BicycleParameters
 from controllers.errors import InfeasibleQPError
-from controllers.lateral_reference import rectangle_clearance
+from controllers.lateral.reference import rectangle_clearance
 
 STEP_ANGLE = math.radians(1.8)
 
@@ -178,7 +178,7 @@ def closed_loop_spectral_radius(parameters: dict, vx: float) -> float:
     ``-H^-1 q / 2`` with the reference zero); the plant is the controller's own road-frame ZOH
     model at the true speed ``vx`` (no stepper). State ``[x_k, z_k, delta_{k-1}]``.
     """
-    from controllers.bicycle_model import discretise, road_frame_matrices
+    from controllers.lateral.bicycle_model import discretise, road_frame_matrices
 
     mpc = controllers.create("lateral_mpc", parameters)
     c = mpc.config

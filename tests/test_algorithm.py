@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from cosim.algorithm import FixedStepAlgorithm
-from cosim.connections import Connection, Endpoint
+from cosim.master.algorithm import FixedStepAlgorithm
+from cosim.master.connections import Connection, Endpoint
 from cosim.errors import AlgebraicLoopError, NonFiniteOutputError, StepSizeError
-from cosim.execution import Execution
+from cosim.master.execution import Execution
 from cosim.observers import Recorder
 
 from fakes import FakeParticipant, SampledGain, integrator
@@ -117,7 +117,7 @@ def test_nan_output_fails_with_participant_variable_and_time():
 
 
 def test_nan_output_can_be_only_a_warning(caplog):
-    with caplog.at_level(logging.WARNING, logger="cosim.algorithm"):
+    with caplog.at_level(logging.WARNING, logger="cosim.master.algorithm"):
         _, frame = run([nan_source()], [], 1.0, record=["src.y"], nan_policy="warn")
     assert len(frame) == 11 and np.isnan(frame["src.y"].iloc[-1])
     assert sum("output 'y' is nan" in r.message for r in caplog.records) == 1  # once per variable
@@ -155,7 +155,7 @@ def test_every_participant_is_terminated_even_when_one_fails():
 def test_step_profile_switches_exactly_on_the_grid_point():
     """0.7 + 0.1 is 0.7999999999999999 in floating point: a breakpoint at 0.8 s must still
     switch at the step that ends at t = 0.8 s (sources evaluate on the nanosecond grid)."""
-    from cosim.sources import Profile, SourceParticipant
+    from cosim.participants.sources import Profile, SourceParticipant
 
     assert 0.7 + 0.1 < 0.8
     source = SourceParticipant("src", {"x": Profile([0.0, 0.8], [0.0, 1.0], "step")})
@@ -182,7 +182,7 @@ def test_a_slow_participant_publishes_its_outputs_only_when_their_time_is_reache
 
 
 def test_a_controller_without_driven_inputs_still_runs_before_what_it_drives():
-    from cosim.controller import ControllerParticipant
+    from cosim.participants.controller import ControllerParticipant
 
     class Constant:
         inputs = ()

@@ -21,12 +21,13 @@ from conftest import ROOT, SCENARIOS
 
 import controllers
 from cosim.cli import main
-from cosim.controller_fmu import build_controller_fmu, controller_interface
-from cosim.fmu_archive import read_fmu_info
+from cosim.export.controller_fmu import build_controller_fmu, controller_interface
+from cosim.participants.fmu_archive import read_fmu_info
 from cosim.runner import run_system
-from cosim.scenario import build_system, load_run, parse_run_text
-from cosim.sources import Profile
-from cosim.table_fmu import build_table_fmu
+from cosim.system import build_system
+from cosim.scenario import load_run, parse_run_text
+from cosim.participants.sources import Profile
+from cosim.export.table_fmu import build_table_fmu
 
 # Outputs that are not a function of the inputs: OSQP's measured solve time.
 TIMING = ("solve_time",)
@@ -226,7 +227,7 @@ def test_table_fmu_reproduces_the_source_participant_bit_for_bit(built_fmus, tmp
 def test_table_fmu_arithmetic_equals_profile_on_and_between_breakpoints():
     import importlib.util
 
-    path = ROOT / "cosim" / "pythonfmu_slaves" / "table_slave.py"
+    path = ROOT / "cosim" / "export" / "pythonfmu_slaves" / "table_slave.py"
     spec = importlib.util.spec_from_file_location("table_slave_under_test", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -244,7 +245,7 @@ def test_table_fmu_snaps_time_to_nanoseconds():
     # Ecos accumulates t += h in double; the table must still switch at the breakpoint.
     import importlib.util
 
-    path = ROOT / "cosim" / "pythonfmu_slaves" / "table_slave.py"
+    path = ROOT / "cosim" / "export" / "pythonfmu_slaves" / "table_slave.py"
     spec = importlib.util.spec_from_file_location("table_slave_under_test2", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -302,7 +303,7 @@ def pi_fmu(tmp_path_factory) -> Path:
 def _slave_module(name: str):
     import importlib.util
 
-    path = ROOT / "cosim" / "pythonfmu_slaves" / f"{name}.py"
+    path = ROOT / "cosim" / "export" / "pythonfmu_slaves" / f"{name}.py"
     spec = importlib.util.spec_from_file_location(f"{name}_xs_under_test", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -314,7 +315,7 @@ def test_non_finite_start_values_are_written_as_xs_double(tmp_path):
     from lxml import etree
 
     from cosim.fmubuild.modeldescription import number
-    from cosim.xsd import xs_double
+    from cosim.documents.xsd import xs_double
 
     values = [0.1, -0.0, 1e300, 5e-324, float("inf"), float("-inf"), float("nan")]
     assert [xs_double(v) for v in values] == ["0.1", "-0.0", "1e+300", "5e-324", "INF", "-INF", "NaN"]

@@ -197,7 +197,7 @@ def test_an_interrupted_run_says_so_in_run_json(built_fmus, tmp_path):
     """Ctrl-C during a run (here: raised from inside a controller step at t = 1 s) is recorded as
     an interrupted run with the steps done so far, and is not swallowed."""
     from cosim.runner import run_system
-    from cosim.scenario import load_system
+    from cosim.system import load_system
 
     system = load_system(write_run(tmp_path, built_fmus["VehicleLongitudinal"], "{}"))
     controller = system.participants["ctrl"].controller

@@ -33,8 +33,8 @@ from test_fmu_simulation import (
 )
 from test_fmu_support import Plant
 
-from cosim.fmu_archive import read_fmu_info
-from cosim.roles import ROLES, interface_problems
+from cosim.participants.fmu_archive import read_fmu_info
+from cosim.master.roles import ROLES, interface_problems
 
 SUFFIXES = ["", "-fmi3"]
 

@@ -8,7 +8,7 @@ import pytest
 
 import controllers
 from controllers.base import Controller, ParameterError
-from controllers.lateral_mpc import PAPER_WEIGHTS, SET_DEFAULTS, LateralMPC, LateralMPCConfig
+from controllers.lateral.mpc import PAPER_WEIGHTS, SET_DEFAULTS, LateralMPC, LateralMPCConfig
 
 INPUTS = {"y": 0.0, "ydot": 0.0, "psi": 0.0, "psidot": 0.0, "X": 0.0, "Y": 0.0, "vx": 10.0, "delta": 0.0}
 

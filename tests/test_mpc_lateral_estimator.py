@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from controllers.bicycle_model import PARAMETER_SETS, discretise, road_frame_matrices
-from controllers.lateral_estimator import (
+from controllers.lateral.bicycle_model import PARAMETER_SETS, discretise, road_frame_matrices
+from controllers.lateral.estimator import (
     C_MEAS,
     KalmanCovariances,
     augment,

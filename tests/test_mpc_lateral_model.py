@@ -11,7 +11,7 @@ import yaml
 from scipy.linalg import expm
 
 from controllers.base import ParameterError
-from controllers.bicycle_model import (
+from controllers.lateral.bicycle_model import (
     PARAMETER_SETS,
     BicycleParameters,
     DiscreteModelCache,

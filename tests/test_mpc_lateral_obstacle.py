@@ -1,7 +1,7 @@
 """Static obstacle (MathWorks' setup): clearance in the simulated plant, not only in the prediction.
 
 The plant's clearance is evaluated at every communication step (10 ms) from the Python plant's
-state with :func:`controllers.lateral_reference.rectangle_clearance` (signed distance between the
+state with :func:`controllers.lateral.reference.rectangle_clearance` (signed distance between the
 rotated body and the obstacle; the definition is tested in test_mpc_lateral_reference.py).
 """
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from lateral_plant import closed_loop
 
-from controllers.lateral_reference import NO_OBSTACLE_CLEARANCE
+from controllers.lateral.reference import NO_OBSTACLE_CLEARANCE
 
 MATHWORKS = {"parameter_set": "passenger_car", "scenario": "obstacle", "lanes": 3, "start_lane": 1}
 

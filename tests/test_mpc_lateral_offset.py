@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from lateral_plant import closed_loop, with_stiffness
 
-from controllers.bicycle_model import PARAMETER_SETS
+from controllers.lateral.bicycle_model import PARAMETER_SETS
 
 CASES = [("small_car", 1.0, 30.0), ("passenger_car", 10.0, 30.0)]
 BANK = math.radians(5.0)

@@ -8,9 +8,9 @@ from conftest import require_module
 from lateral_plant import closed_loop
 
 import controllers
-from controllers.bicycle_model import PARAMETER_SETS, discretise, road_frame_matrices
-from controllers.lateral_estimator import augment
-from controllers.lateral_qp import CondensedPrediction, LateralQP
+from controllers.lateral.bicycle_model import PARAMETER_SETS, discretise, road_frame_matrices
+from controllers.lateral.estimator import augment
+from controllers.lateral.qp import CondensedPrediction, LateralQP
 
 TIGHT = {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 200000, "alpha": 1.6}
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.lateral_reference import (
+from controllers.lateral.reference import (
     LaneTransition,
     LateralReference,
     Obstacle,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.carima import (
+from controllers.longitudinal.carima import (
     CarimaModel,
     PredictionBuilder,
     free_response,

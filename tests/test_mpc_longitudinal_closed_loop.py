@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import controllers
-from controllers.vehicle_model import VehicleParameters, acceleration
+from controllers.longitudinal.vehicle_model import VehicleParameters, acceleration
 
 P = VehicleParameters()
 BOUNDS = {"u_min": -4.0, "u_max": 3.0, "du_min": -0.25, "du_max": 0.25}

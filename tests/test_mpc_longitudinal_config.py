@@ -9,10 +9,10 @@ import pytest
 
 import controllers
 from controllers.base import Controller, ParameterError
-from controllers.cost import CostBuilder
-from controllers.longitudinal_mpc import LongitudinalMPC, LongitudinalMPCConfig
-from controllers.prediction_model import ModelStructure, VehiclePredictor
-from controllers.vehicle_model import VehicleParameters
+from controllers.longitudinal.cost import CostBuilder
+from controllers.longitudinal.mpc import LongitudinalMPC, LongitudinalMPCConfig
+from controllers.longitudinal.prediction_model import ModelStructure, VehiclePredictor
+from controllers.longitudinal.vehicle_model import VehicleParameters
 
 INPUT = {"v": 18.0, "v_ref": 20.0, "theta": 0.0, "s": 0.3}
 

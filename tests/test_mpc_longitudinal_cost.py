@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.constraints import InputBounds, InputConstraints
-from controllers.cost import CostBuilder
+from controllers.longitudinal.constraints import InputBounds, InputConstraints
+from controllers.longitudinal.cost import CostBuilder
 from controllers.errors import ShapeError
 
 CASES = [(20, 5), (10, 10), (7, 1), (50, 8)]

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 
 import controllers
-from controllers.adaptive_weights import AdaptiveWeights, grade_table, slip_table
+from controllers.longitudinal.adaptive_weights import AdaptiveWeights, grade_table, slip_table
 from controllers.base import ParameterError
-from controllers.constraints import InputBounds, InputConstraints
-from controllers.cost import CostBuilder
-from controllers.longitudinal_mpc import LongitudinalMPC, LongitudinalMPCConfig
+from controllers.longitudinal.constraints import InputBounds, InputConstraints
+from controllers.longitudinal.cost import CostBuilder
+from controllers.longitudinal.mpc import LongitudinalMPC, LongitudinalMPCConfig
 from controllers.qp import QPSettings, QPSolver
 
 EXACT = [k for k in LongitudinalMPC.outputs if k.name != "solve_time"]  # solve_time is a clock

@@ -9,9 +9,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from controllers.base import ParameterError
-from controllers.carima import PredictionBuilder
-from controllers.prediction_model import ModelStructure, VehiclePredictor, vehicle_carima
-from controllers.vehicle_model import (
+from controllers.longitudinal.carima import PredictionBuilder
+from controllers.longitudinal.prediction_model import ModelStructure, VehiclePredictor, vehicle_carima
+from controllers.longitudinal.vehicle_model import (
     VehicleParameters,
     acceleration,
     beta,
@@ -77,7 +77,7 @@ def test_zoh_is_exact_for_the_affine_model():
 
 
 def test_zoh_with_zero_slope_is_an_integrator():
-    from controllers.vehicle_model import AffineModel
+    from controllers.longitudinal.vehicle_model import AffineModel
 
     dm = zoh_scalar(AffineModel(a=0.0, b=1.0, d=0.2, v0=0.0, u0=0.0), 0.1)
     assert (dm.ad, dm.bd, dm.dd) == pytest.approx((1.0, 0.1, 0.02))

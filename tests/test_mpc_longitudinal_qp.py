@@ -8,8 +8,8 @@ import scipy.sparse as sp
 from conftest import require_module
 
 from controllers.base import ParameterError
-from controllers.constraints import InputBounds, InputConstraints
-from controllers.cost import CostBuilder
+from controllers.longitudinal.constraints import InputBounds, InputConstraints
+from controllers.longitudinal.cost import CostBuilder
 from controllers.errors import InfeasibleQPError, ShapeError
 from controllers.qp import QPSettings, QPSolver, ShiftPlan, upper_triangle_pattern
 

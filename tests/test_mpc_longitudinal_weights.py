@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.adaptive_weights import (
+from controllers.longitudinal.adaptive_weights import (
     AdaptiveWeights,
     Interval,
     PolicyRow,

@@ -9,7 +9,8 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
 from cosim.runner import run_system
-from cosim.scenario import build_system, parse_run_text
+from cosim.system import build_system
+from cosim.scenario import parse_run_text
 
 STEPS, H, PER_SECOND = 400, 0.01, 100  # communication points k / 100: the float nearest k * 0.01
 

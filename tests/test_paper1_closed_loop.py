@@ -10,9 +10,10 @@ import pytest
 
 import controllers
 from conftest import SCENARIOS
-from cosim.compare import cost_reduction, run_comparison
+from cosim.studies.compare import cost_reduction, run_comparison
 from cosim.runner import run_system
-from cosim.scenario import build_system, load_system, parse_run_text
+from cosim.system import build_system, load_system
+from cosim.scenario import parse_run_text
 
 
 def step_run(fmu, mpc_params, stop=40.0):
@@ -138,7 +139,7 @@ def test_compare_writes_figure_and_eq13_table(built_fmus, tmp_path):
 
 
 def test_comparison_file_problems_are_listed_with_lines(tmp_path):
-    from cosim.compare import load_comparison
+    from cosim.studies.compare import load_comparison
     from cosim.errors import ConfigError
 
     bad = tmp_path / "bad.yaml"

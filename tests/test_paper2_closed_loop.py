@@ -5,7 +5,7 @@ import pytest
 
 from conftest import SCENARIOS
 from cosim.runner import run_system
-from cosim.scenario import load_system
+from cosim.system import load_system
 
 
 def run(name, overrides=None, edit=None):

@@ -8,8 +8,9 @@ import pandas as pd
 import pytest
 
 from cosim.errors import ConfigError
-from cosim.scenario import build_system, parse_run_text
-from cosim.scenario.loader import parse_yaml
+from cosim.system import build_system
+from cosim.scenario import parse_run_text
+from cosim.documents.loader import parse_yaml
 from cosim.validate.criteria import CriterionError, evaluate, parse_criterion
 
 
@@ -100,7 +101,7 @@ def test_run_json_is_strict_json_even_with_a_nan_in_the_error(test_fmus, tmp_pat
 
 
 def test_a_failed_runs_fmu_is_freed_not_pooled(test_fmus):
-    from cosim import fmu_pool
+    from cosim.participants import fmu_pool
     from cosim.runner import run_system
 
     text = textwrap.dedent(f"""\

@@ -9,8 +9,9 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import ConfigError, UnsafeArchiveError
-from cosim.fmu_archive import MAX_COMPRESSION_RATIO, MAX_UNPACKED_BYTES, safe_extract
-from cosim.scenario import build_system, parse_run_text
+from cosim.participants.fmu_archive import MAX_COMPRESSION_RATIO, MAX_UNPACKED_BYTES, safe_extract
+from cosim.system import build_system
+from cosim.scenario import parse_run_text
 
 
 def run_file(fmu, extra_params="", role="role: longitudinal_plant", theta_unit="rad"):

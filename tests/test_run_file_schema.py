@@ -5,7 +5,8 @@ import textwrap
 import pytest
 
 from cosim.errors import ConfigError
-from cosim.scenario import build_system, parse_run_text
+from cosim.system import build_system
+from cosim.scenario import parse_run_text
 
 GOOD = """\
 name: t
@@ -151,8 +152,8 @@ def test_set_values_are_read_as_a_run_file_reads_them(built_fmus, tmp_path):
     import pandas as pd
 
     from cosim.cli import main
-    from cosim.controller_fmu import parse_assignments
-    from cosim.scenario import parse_override
+    from cosim.export.controller_fmu import parse_assignments
+    from cosim.system import parse_override
 
     texts = ["2e3", "-1E-3", "1.5", "7", "true", "fixed", "[1, 2e2]", "-.inf", "null", ""]
     expected = [2000.0, -0.001, 1.5, 7, True, "fixed", [1, 200.0], float("-inf"), None, ""]

@@ -45,8 +45,8 @@ def test_run_file_runs_end_to_end(path, built_fmus, tmp_path):
 @pytest.mark.parametrize("path", [p for p in ALL if kind_of(p) == "comparison"],
                          ids=[p.stem for p in ALL if kind_of(p) == "comparison"])
 def test_comparison_file_checks_clean(path, built_fmus):
-    from cosim.compare import load_comparison
-    from cosim.scenario import load_system
+    from cosim.studies.compare import load_comparison
+    from cosim.system import load_system
 
     comparison = load_comparison(path)
     for run in comparison.runs:

@@ -18,7 +18,7 @@ from ssp_tools import SSD, find, ns, rewrite
 from cosim.cli import main
 from cosim.errors import ConfigError, UnsafeArchiveError
 from cosim.runner import run_system
-from cosim.scenario import load_system
+from cosim.system import load_system
 from cosim.ssp import load_ssp_run
 
 
@@ -278,7 +278,7 @@ def test_unknown_annotations_are_logged_not_fatal(paper1_ssp, tmp_path, caplog):
 def small_ssp(built_fmus, tmp_path_factory):
     """A short run exported: a deg source passed on unconverted (declared scale 1) and a torque
     source in [Nm] into the stepper's [N.m] input."""
-    from cosim.ssp import export_ssp
+    from cosim.export.ssp import export_ssp
 
     folder = tmp_path_factory.mktemp("small-ssp")
     run_file = folder / "small.yaml"
@@ -386,7 +386,7 @@ def test_reader_names_entities_nameless_components_and_decodes_sources(small_ssp
 
 
 def test_infinite_parameter_values_are_read_nan_and_infinite_times_are_not(small_ssp, tmp_path):
-    from cosim.ssp.importer import read_ssp
+    from cosim.ssp.ssd import read_ssp
 
     def value(text):  # tau_pullout in the stepper's parameter set
         with zipfile.ZipFile(small_ssp) as src:

@@ -41,7 +41,8 @@ import pytest
 from conftest import SCENARIOS, require_module
 
 from cosim.runner import run_system
-from cosim.scenario import build_system, load_run
+from cosim.system import build_system
+from cosim.scenario import load_run
 
 ECOS_TOL = 1e-12
 LIBCOSIM_TOL = 1e-9
@@ -87,7 +88,7 @@ def _signals(signal_map):
 
 def test_paper1_ssp_in_ecos_matches_cosim_jacobi(paper1_ssp, references):
     require_module("ecospy", "the Ecos round trip needs ecospy and Debian's libtbb12")
-    from cosim.ssp.external import run_in_ecos
+    from cosim.export.external import run_in_ecos
 
     ecos = run_in_ecos(paper1_ssp.path, _signals(paper1_ssp.signal_map))
     assert ecos.steps == 1000 and abs(ecos.times[-1] - 100.0) < 1e-9
@@ -98,7 +99,7 @@ def test_paper1_ssp_in_ecos_matches_cosim_jacobi(paper1_ssp, references):
 
 def test_paper1_ssp_in_libcosim_matches_cosim_jacobi(paper1_ssp, references):
     require_module("libcosimpy", "the libcosim round trip needs libcosimpy")
-    from cosim.ssp.external import run_in_libcosim
+    from cosim.export.external import run_in_libcosim
 
     lc = run_in_libcosim(paper1_ssp.path, _signals(paper1_ssp.signal_map))
     assert lc.steps == 1000 and lc.times[-1] == 100.0
@@ -170,7 +171,7 @@ LATERAL_SIGNALS = ("plant.Y", "plant.psi", "plant.psidot", "plant.X", "mpc.delta
 
 @pytest.fixture(scope="module")
 def lane_change(built_fmus, tmp_path_factory):
-    from cosim.ssp import export_ssp
+    from cosim.export.ssp import export_ssp
 
     folder = tmp_path_factory.mktemp("lane")
     run_file = folder / "lane_change_1ms.yaml"
@@ -180,7 +181,7 @@ def lane_change(built_fmus, tmp_path_factory):
 
 
 def test_lateral_lane_change_ssp_imports_identically(lane_change):
-    from cosim.scenario import load_system
+    from cosim.system import load_system
 
     _, report, references = lane_change
     imported = run_system(load_system(report.path))
@@ -196,7 +197,7 @@ def test_lateral_lane_change_ssp_imports_identically(lane_change):
 @pytest.mark.parametrize("importer", ["ecos", "libcosim"])
 def test_lateral_lane_change_in_importers_matches_cosim_jacobi(lane_change, importer):
     require_module("ecospy" if importer == "ecos" else "libcosimpy", f"the {importer} round trip")
-    from cosim.ssp.external import run_in_ecos, run_in_libcosim
+    from cosim.export.external import run_in_ecos, run_in_libcosim
 
     _, report, references = lane_change
     run = (run_in_ecos if importer == "ecos" else run_in_libcosim)(
@@ -216,8 +217,8 @@ LATERAL = SCENARIOS / "paper2_lane_change_1ms.yaml"
 # (no skip under CI).
 if LATERAL.exists():
     def test_lateral_lane_change_scenario_imports_identically(built_fmus, tmp_path):
-        from cosim.scenario import load_system
-        from cosim.ssp import export_ssp
+        from cosim.system import load_system
+        from cosim.export.ssp import export_ssp
 
         report = export_ssp(LATERAL, tmp_path / "lane_change.ssp")
         assert report.warnings == []
@@ -232,8 +233,8 @@ if LATERAL.exists():
 
     @pytest.mark.parametrize("importer", ["ecos", "libcosim"])
     def test_lateral_lane_change_ssp_matches_cosim_jacobi(built_fmus, tmp_path, importer):
-        from cosim.ssp import export_ssp
-        from cosim.ssp.external import run_in_ecos, run_in_libcosim
+        from cosim.export.ssp import export_ssp
+        from cosim.export.external import run_in_ecos, run_in_libcosim
 
         require_module("ecospy" if importer == "ecos" else "libcosimpy")
         report = export_ssp(LATERAL, tmp_path / "lane_change.ssp")
@@ -253,8 +254,8 @@ if __name__ == "__main__":  # pragma: no cover - prints the round-trip table of 
     from pathlib import Path
 
     from cosim.fmubuild import build_all
-    from cosim.ssp import export_ssp
-    from cosim.ssp.external import run_in_ecos, run_in_libcosim
+    from cosim.export.ssp import export_ssp
+    from cosim.export.external import run_in_ecos, run_in_libcosim
 
     build_all()
     report = export_ssp(SCENARIOS / "paper1_adaptive.yaml", Path(tempfile.mkdtemp()) / "paper1.ssp")

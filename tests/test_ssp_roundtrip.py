@@ -19,8 +19,10 @@ from ssp_tools import SSD, find, ns, rewrite
 
 from cosim.cli import main
 from cosim.runner import run_system
-from cosim.scenario import build_system, load_run, load_system, parse_run_text
-from cosim.ssp import export_ssp, load_run_system
+from cosim.system import build_system, load_system
+from cosim.scenario import load_run, parse_run_text
+from cosim.export.ssp import export_ssp
+from cosim.system import load_run_system
 from cosim.ssp.schema import SchemaError, schema_problems, validate
 
 TIMING = ("mpc.solve_time",)

@@ -7,7 +7,8 @@ import pytest
 
 from conftest import require_module
 from cosim.runner import run_system
-from cosim.scenario import build_system, parse_run_text
+from cosim.system import build_system
+from cosim.scenario import parse_run_text
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,7 @@
 
 import pytest
 
-from cosim.time import TICKS_PER_SECOND, TimeResolutionError, step_ratio, to_seconds, to_ticks
+from cosim.master.time import TICKS_PER_SECOND, TimeResolutionError, step_ratio, to_seconds, to_ticks
 
 
 def test_decimal_seconds_convert_exactly():

@@ -6,7 +6,8 @@ import pytest
 
 from conftest import SCENARIOS
 from cosim.cli import main
-from cosim.scenario import build_system, parse_run_text
+from cosim.system import build_system
+from cosim.scenario import parse_run_text
 from cosim.validate import check_suite, load_suite
 
 SWAPS = [

@@ -8,7 +8,13 @@ on the C framework in ``fmus/framework/``; see docs/fmus.md.
 from __future__ import annotations
 
 from cosim.errors import FMUBuildError
-from cosim.fmubuild.build import BuildResult, available_models, build_all, default_source_dir, fmu_path
+from cosim.fmubuild.build import (
+    BuildResult,
+    available_models,
+    build_all,
+    default_source_dir,
+    fmu_path,
+)
 from cosim.fmubuild.definition import ModelDefinition, Variable, load_definition
 
 __all__ = [

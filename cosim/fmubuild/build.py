@@ -30,7 +30,11 @@ from typing import Literal
 from cosim.errors import FMUBuildError
 from cosim.fmubuild.ccode import variables_c, variables_h
 from cosim.fmubuild.definition import ModelDefinition, load_definition
-from cosim.fmubuild.modeldescription import fmi2_model_description, fmi3_build_description, fmi3_model_description
+from cosim.fmubuild.modeldescription import (
+    fmi2_model_description,
+    fmi3_build_description,
+    fmi3_model_description,
+)
 
 FMIVersion = Literal[2, 3]
 

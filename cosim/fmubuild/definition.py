@@ -18,7 +18,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-
 from cosim.errors import FMUBuildError
 from cosim.fmubuild.units import UNITS
 
@@ -184,8 +183,8 @@ class ModelDefinition:
 
 def load_definition(path: Path) -> ModelDefinition:
     """Read and check ``path`` (a model.yaml); raise FMUBuildError listing every problem."""
+    from cosim.documents.loader import load_yaml
     from cosim.errors import ConfigError
-    from cosim.scenario.loader import load_yaml
 
     path = Path(path)
     try:  # the run files' reader: safe, YAML 1.2 floats (1e-3), duplicate keys are errors

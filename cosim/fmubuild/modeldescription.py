@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 
-from cosim.xsd import xs_double
+from cosim.documents.xsd import xs_double
 from cosim.fmubuild.definition import ModelDefinition, Variable
 from cosim.fmubuild.units import UNITS
 

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from cosim.algorithm import FixedStepAlgorithm
+from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.observers.sinks import ResultSink
 
 

@@ -1,24 +1,10 @@
-"""Run files: safe YAML with line numbers -> checked dataclasses -> a system ready to run."""
+"""The YAML run-file reader: safe YAML with line numbers -> a checked run description.
 
-from cosim.scenario.build import System, apply_overrides, build_system, parse_override
-from cosim.scenario.schema import RunSpec, load_run, parse_run_text
+:func:`load_run` reads a file, :func:`parse_run_text` a string; both return a
+:class:`cosim.description.RunSpec` and raise one :class:`cosim.errors.ConfigError` listing every
+structural problem. What needs the FMUs and controllers is checked by :mod:`cosim.system`.
+"""
 
-__all__ = ["System", "RunSpec", "apply_overrides", "build_system", "load_run", "parse_override",
-           "parse_run_text", "load_system"]
+from cosim.scenario.run_file import load_run, parse_run, parse_run_text
 
-
-def load_system(path, overrides=None) -> System:
-    """Read, validate and build the run file at ``path`` (overrides: participant -> {param: value}).
-
-    An ``.ssp`` archive is read with :func:`cosim.ssp.load_ssp_run` (its default experiment, every
-    component as an FMU participant).
-    """
-    if str(path).lower().endswith(".ssp"):
-        from cosim.ssp import load_ssp_run
-
-        spec = load_ssp_run(path)
-    else:
-        spec = load_run(path)
-    if overrides:
-        spec = apply_overrides(spec, overrides)
-    return build_system(spec)
+__all__ = ["load_run", "parse_run", "parse_run_text"]

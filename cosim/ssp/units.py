@@ -3,7 +3,7 @@
 An SSP unit is ``value_SI = factor * value + offset`` in the base units kg, m, s, A, K, mol, cd,
 rad. Two units convert into each other when their exponents agree:
 ``target = (factor_s * source + offset_s - offset_t) / factor_t``. :data:`KNOWN` defines the units
-cosim writes on export (its own unit table in :mod:`cosim.connections`, plus the SI units its
+cosim writes on export (its own unit table in :mod:`cosim.master.connections`, plus the SI units its
 FMUs and controllers declare); an imported file's own ``ssd:Units`` take precedence.
 """
 

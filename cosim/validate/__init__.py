@@ -18,7 +18,14 @@ from typing import Any
 
 from cosim.validate.criteria import evaluate
 from cosim.validate.execute import RunOutcome, run_dask, run_in_process, run_local
-from cosim.validate.report import Verdict, counts, markdown_summary, verdicts_for, write_html, write_junit
+from cosim.validate.report import (
+    Verdict,
+    counts,
+    markdown_summary,
+    verdicts_for,
+    write_html,
+    write_junit,
+)
 from cosim.validate.suite import RunTask, Suite, check_suite, load_suite
 
 __all__ = ["SuiteResult", "run_suite", "load_suite", "check_suite"]

@@ -39,6 +39,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cosim.report.signals import overshoot_of, settling_time_of, time_above
+
 _COMPARISONS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 _TOKEN = re.compile(r"\s*(?:(?P<number>\d+(?:\.\d*)?(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)"
                     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_.\[\]]*)?)"
@@ -321,35 +323,6 @@ def _evaluate_signal(node, data: Mapping[str, np.ndarray], columns: Sequence[str
         return {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.true_divide}[node.op](left, right)
 
 
-def settling_time_of(t: np.ndarray, x: np.ndarray, target: float, band: float) -> float:
-    """Time [s] from ``t[0]`` after which ``|x - target| <= band`` holds to the end (inf: never)."""
-    if not np.isfinite(x).all():
-        return math.nan
-    outside = np.abs(x - target) > band
-    if not outside.any():
-        return 0.0
-    last = int(np.flatnonzero(outside)[-1])
-    return math.inf if last == len(x) - 1 else float(t[last + 1] - t[0])
-
-
-def overshoot_of(x: np.ndarray, target: float) -> float:
-    """Largest excursion of ``x`` past ``target`` in the direction of travel from ``x[0]``."""
-    if not np.isfinite(x).all():
-        return math.nan
-    if x[0] <= target:
-        return float(max(0.0, np.max(x) - target))
-    return float(max(0.0, target - np.min(x)))
-
-
-def _time_above(t: np.ndarray, x: np.ndarray, bound: float) -> float:
-    if not np.isfinite(x).all():
-        return math.nan
-    if len(t) < 2:
-        return 0.0
-    dt = np.diff(t)
-    return float(np.sum(dt[x[:-1] > bound]))
-
-
 def evaluate_aggregate(aggregate: Aggregate, t: np.ndarray, data: Mapping[str, np.ndarray],
                        columns: Sequence[str]) -> float:
     """The aggregate's value over samples ``t`` (the window) of ``data``."""
@@ -375,7 +348,7 @@ def evaluate_aggregate(aggregate: Aggregate, t: np.ndarray, data: Mapping[str, n
     if f == "overshoot":
         return overshoot_of(x, kw["target"])
     if f == "time_above":
-        return _time_above(t, x, kw["bound"])
+        return time_above(t, x, kw["bound"])
     raise CriterionError(f"unknown aggregate {f}")  # pragma: no cover - the parser rejects it
 
 

@@ -14,7 +14,7 @@ restarted by its nanny and the scheduler marks the task as failed (``KilledWorke
 LocalCluster created by ``--dask local`` is configured with ``allowed-failures: 0`` so that a
 crashing run is not retried on other workers.
 
-Workers keep loaded FMUs between runs (:mod:`cosim.fmu_pool`): a run of an FMU already loaded
+Workers keep loaded FMUs between runs (:mod:`cosim.participants.fmu_pool`): a run of an FMU already loaded
 in that worker resets the instance instead of unpacking and instantiating it again
 (``COSIM_FMU_REUSE=0`` in the workers' environment turns that off).
 """
@@ -62,9 +62,9 @@ def _frame_bytes(frame) -> bytes:
 
 def execute_task(task: RunTask) -> RunOutcome:
     """Run one task in this process (with FMU reuse) and return its outcome."""
-    from cosim import fmu_pool
+    from cosim.participants import fmu_pool
     from cosim.runner import run_system
-    from cosim.scenario import build_system
+    from cosim.system import build_system
     from cosim.validate.suite import apply_variant, parsed_run
 
     fmu_pool.enable(os.environ.get("COSIM_FMU_REUSE", "1") != "0")
@@ -133,7 +133,7 @@ def run_local(tasks: Iterable[RunTask], workers: int, on_outcome: Callable[[RunO
 
 def run_in_process(tasks: Iterable[RunTask], on_outcome: Callable[[RunOutcome], None]) -> None:
     """Run tasks one by one in this process (``--workers 0``: no isolation, for debugging)."""
-    from cosim import fmu_pool
+    from cosim.participants import fmu_pool
 
     was_enabled = fmu_pool.enabled()
     try:

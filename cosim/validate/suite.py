@@ -43,11 +43,12 @@ from typing import Any
 
 import numpy as np
 
+from cosim.documents.loader import LineDict, load_yaml
+from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem
-from cosim.fmu_archive import sha256_of
-from cosim.scenario.loader import LineDict, load_yaml
-from cosim.scenario.reader import DocumentReader, join
-from cosim.scenario.schema import ConnectionSpec, RunSpec, parse_run_text
+from cosim.participants.fmu_archive import sha256_of
+from cosim.description.run import ConnectionSpec, RunSpec
+from cosim.scenario.run_file import parse_run_text
 from cosim.validate.criteria import Criterion, CriterionError, parse_criterion
 
 _VARIANT_KEYS = ("label", "set", "fmu", "connect", "run")
@@ -95,7 +96,7 @@ def parsed_run(text: str, file: str) -> RunSpec:
 
 def apply_variant(spec: RunSpec, task: RunTask) -> RunSpec:
     """The run spec with the task's FMU swaps, re-wirings and parameter overrides applied."""
-    from cosim.scenario.build import apply_overrides
+    from cosim.system.overrides import apply_overrides
 
     participants = tuple(replace(p, fmu=Path(task.fmus[p.name])) if p.name in task.fmus else p
                          for p in spec.participants)
@@ -352,9 +353,9 @@ def check_suite(suite: Suite) -> None:
     (an FMU without a parameter the suite sets, a swap of a participant that is not an FMU, a
     re-wiring that closes an algebraic loop) is found before anything runs.
     """
-    from cosim.algorithm import FixedStepAlgorithm
     from cosim.errors import CosimError
-    from cosim.scenario.build import build_system
+    from cosim.master.algorithm import FixedStepAlgorithm
+    from cosim.system.build import build_system
     from cosim.validate.criteria import check_signals
 
     problems: list[Problem] = []

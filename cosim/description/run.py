@@ -1,0 +1,99 @@
+"""The run description: what a reader makes of a run file or an SSP, as frozen dataclasses.
+
+Both readers produce it: :mod:`cosim.scenario` from a YAML run file, :mod:`cosim.ssp` from an
+SSP archive. :mod:`cosim.system` checks it against the FMUs and controllers and builds the
+participants. It knows nothing of YAML, XML or FMUs.
+
+Times are in seconds; ``path`` fields are key paths (``participants.plant``) that ``lines``
+maps to the line of the source document, so later checks can point at the right line.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+NAME_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+PROFILE_KINDS = ("piecewise_linear", "step", "constant", "csv")
+FORMATS = ("csv", "parquet")
+
+
+@dataclass(frozen=True)
+class TimeSpec:
+    start: float
+    stop: float
+    step: float
+
+
+@dataclass(frozen=True)
+class SignalSpec:
+    """One output of a source participant."""
+
+    name: str
+    path: str
+    profile: str
+    times: tuple[float, ...] = ()
+    values: tuple[float, ...] = ()
+    value: float | None = None
+    file: Path | None = None
+    column: str | None = None
+    time_column: str = "time"
+    interpolation: str = "linear"
+    unit: str = ""
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class ParticipantSpec:
+    name: str
+    path: str  # key path, e.g. participants.plant
+    kind: str  # fmu | controller | source
+    fmu: Path | None = None
+    controller: str | None = None
+    parameters: dict[str, Any] = field(default_factory=dict)
+    step: float | None = None
+    role: str | None = None
+    requires_inputs: tuple[str, ...] = ()
+    requires_outputs: tuple[str, ...] = ()
+    signals: tuple[SignalSpec, ...] = ()
+    logging: bool = False
+    ssp: Path | None = None  # kind ssp: the archive (expanded by cosim.ssp before the build)
+    ssp_prefix: str | None = None  # participant name prefix of its components (default: name_)
+
+
+@dataclass(frozen=True)
+class ConnectionSpec:
+    path: str
+    source: str
+    target: str
+    scale: float = 1.0
+    offset: float = 0.0
+    convert: str | None = None
+    explicit: bool = False  # scale or offset given: a declared conversion
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """A parsed run file. ``lines`` maps key paths to lines for later checks."""
+
+    file: Path
+    text: str
+    name: str
+    description: str
+    time: TimeSpec
+    algorithm: str
+    on_nan: str
+    participants: tuple[ParticipantSpec, ...]
+    connections: tuple[ConnectionSpec, ...]
+    record: tuple[str, ...] | None  # None = all outputs
+    output_dir: str | None
+    formats: tuple[str, ...]
+    lines: dict[str, int | None]
+    metrics: dict[str, Any] | None = None  # {kind: ..., options}
+    problems: tuple = ()  # structural problems, reported together with the build's
+    broken: frozenset = frozenset()  # participants whose definition has a problem
+
+    def participant(self, name: str) -> ParticipantSpec:
+        return next(p for p in self.participants if p.name == name)

@@ -1,0 +1,353 @@
+"""``cosim export-ssp RUN.yaml OUT.ssp``: a run file as an SSP 1.0 archive other tools can run.
+
+The archive holds
+
+* ``SystemStructure.ssd``: one ``ssd:Component`` per participant (``type`` FMU shared library,
+  ``source="resources/<file>.fmu"``), its input and output connectors with types and units, the
+  connections (a cosim unit conversion or ``scale``/``offset`` becomes an
+  ``ssc:LinearTransformation`` with ``suppressUnitConversion="true"``: the transformation *is*
+  the whole conversion; a declared identity, ``scale: 1, offset: 0``, is
+  ``suppressUnitConversion="true"`` alone), ``ssd:Units`` for the units used, and the ``ssd:DefaultExperiment``
+  (start and stop time; the communication step T_s in two annotations: libcosim's
+  ``com.opensimulationplatform`` ``osp:FixedStepAlgorithm baseStepSize`` and cosim's own
+  ``urn:cosim`` ``cosim:Experiment`` with step, ordering and NaN policy);
+* ``resources/``: the participants' FMUs. A plant FMU is copied as it is; a controller
+  participant becomes a controller FMU (:mod:`cosim.export.controller_fmu`, one per registered
+  controller); a source participant becomes a table FMU (:mod:`cosim.export.table_fmu`, one per
+  source; a decimated source holds its values on its own step). One allocator
+  (:class:`_ResourceNames`) names every resource, so none overwrites another (``x_2.fmu``);
+  a decimated FMU or source participant gets an ``osp:StepSizeHint``;
+* ``resources/<component>.ssv``: each component's parameters from the run file (and ``--set``)
+  as an ``ssv:ParameterSet`` named ``default``, bound with an ``ssd:ParameterBinding``.
+
+The SSD and SSV documents are written with pyssp_standard's classes (``SSD``, ``System``,
+``Component``, ``Connector``, ``Connection``, ``ParameterBinding``, ``DefaultExperiment``,
+``Units``, ``SSV``); its ``Connection`` does not write transformations, so :class:`_Connection`
+adds the ``ssc:LinearTransformation``. Both documents are checked against the SSP XSDs before the
+archive is written.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import tempfile
+import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cosim.documents.xsd import xs_double
+from cosim.errors import CosimError
+from cosim.ssp.units import KNOWN
+from cosim.ssp.xml import NS
+
+log = logging.getLogger("cosim.ssp")
+
+PARAMETER_SET = "default"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+
+
+class SSPExportError(CosimError):
+    """A run cannot be written as SSP (an unsupported participant or variable type)."""
+
+
+@dataclass
+class ExportReport:
+    """What :func:`export_ssp` wrote."""
+
+    path: Path
+    components: dict[str, str]  # component -> resources/<file>.fmu
+    signal_map: dict[str, str]  # participant.output in the run -> component.connector in the SSD
+    parameter_sets: dict[str, str] = field(default_factory=dict)  # component -> resources/<x>.ssv
+    warnings: list[str] = field(default_factory=list)
+
+
+class _ResourceNames:
+    """Allocates the file names under ``resources/``: one namespace for plant FMUs, controller
+    FMUs, table FMUs and parameter sets, so no resource overwrites another. A name is compared
+    case-insensitively (an archive unpacked on a case-insensitive file system must not clash
+    either); a taken name gets ``_2``, ``_3``, ... before its suffix."""
+
+    def __init__(self) -> None:
+        self._taken: set[str] = set()
+        self._by_key: dict[Any, str] = {}
+
+    def get(self, key: Any) -> str | None:
+        """The name allocated for ``key`` (an FMU path, a controller, ...), or None."""
+        return self._by_key.get(key)
+
+    def allocate(self, preferred: str, key: Any = None) -> str:
+        """A free name, ``preferred`` if it is free; remembered under ``key`` if given."""
+        stem, suffix = Path(preferred).stem, Path(preferred).suffix
+        name, n = preferred, 1
+        while name.casefold() in self._taken:
+            n += 1
+            name = f"{stem}_{n}{suffix}"
+        self._taken.add(name.casefold())
+        if key is not None:
+            self._by_key[key] = name
+        return name
+
+
+def _fmi_value(fmi_type: str, value: Any) -> tuple[str, str]:
+    """(ssv element name, value attribute) for a parameter value of FMI type ``fmi_type``."""
+    if fmi_type == "Real":
+        return "Real", xs_double(value)
+    if fmi_type in ("Integer", "Enumeration"):
+        return "Integer", str(int(value))
+    if fmi_type == "Boolean":
+        return "Boolean", "true" if value else "false"
+    return "String", str(value)
+
+
+def _connection_class():
+    from pyssp_standard.ssd import Connection
+    from pyssp_standard.transformation_types import Transformation
+
+    class _Connection(Connection):
+        """pyssp_standard's Connection plus the linear transformation it does not write."""
+
+        def __init__(self, factor: float, offset: float, declared: bool = False, **kwargs):
+            super().__init__(**kwargs)
+            self.factor, self.offset, self.declared = factor, offset, declared
+
+        def as_element(self):
+            element = super().as_element()
+            transformed = self.factor != 1.0 or self.offset != 0.0
+            if transformed or self.declared:
+                # The conversion was declared in the run file (scale/offset, even 1 and 0: "pass
+                # the value as it is") or resolved by cosim (convert: auto): the importer must
+                # not add its own unit conversion on top of it.
+                element.set("suppressUnitConversion", "true")
+            if transformed:
+                element.append(Transformation("LinearTransformation", {
+                    "factor": xs_double(self.factor), "offset": xs_double(self.offset)}).element())
+            return element
+
+    return _Connection
+
+
+def _type_choice(variable):
+    from pyssp_standard.common_content_ssc import TypeBoolean, TypeInteger, TypeReal, TypeString
+
+    if variable.type == "Real":
+        return TypeReal(variable.unit or None)
+    if variable.type == "Integer":
+        return TypeInteger()
+    if variable.type == "Boolean":
+        return TypeBoolean()
+    if variable.type == "String":
+        return TypeString()
+    return None
+
+
+def export_ssp(run_file: Path | str, out: Path | str,
+               overrides: Mapping[str, Mapping[str, Any]] | None = None) -> ExportReport:
+    """Write the run file ``run_file`` (with ``overrides``) as the SSP archive ``out``."""
+    try:
+        import pyssp_standard  # noqa: F401
+    except ImportError as exc:
+        raise SSPExportError(f"SSP export needs pyssp_standard (pip install pyssp-standard): {exc}") from None
+    from cosim.system import load_system
+
+    system = load_system(run_file, overrides)
+    out = Path(out)
+    if out.suffix != ".ssp":
+        raise SSPExportError(f"the output file must end in .ssp, got {out}")
+    with tempfile.TemporaryDirectory(prefix="cosim-ssp-export-") as tmp:
+        root = Path(tmp)
+        report = _write_tree(system, root, out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        partial = out.with_name(out.name + ".part")
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+            archive.write(root / "SystemStructure.ssd", "SystemStructure.ssd")
+            for path in sorted((root / "resources").iterdir()):
+                archive.write(path, f"resources/{path.name}")
+        partial.replace(out)
+    return report
+
+
+def _write_tree(system, root: Path, out: Path) -> ExportReport:
+    from pyssp_standard.common_content_ssc import Annotation
+    from pyssp_standard.ssd import SSD, Component, Connector, DefaultExperiment, ParameterBinding
+    from pyssp_standard.ssd import System as SSDSystem
+    from pyssp_standard.unit import BaseUnit, Unit
+
+    from cosim.export.controller_fmu import build_controller_fmu, controller_interface
+    from cosim.export.table_fmu import build_table_fmu
+    from cosim.participants.controller import ControllerParticipant
+    from cosim.participants.fmu import FMUParticipant
+    from cosim.participants.sources import SourceParticipant
+    from cosim.ssp import schema
+
+    spec = system.spec
+    resources = root / "resources"
+    resources.mkdir()
+    report = ExportReport(out, {}, {})
+    ssd_system = SSDSystem(name=spec.name)
+    connector_names: dict[str, dict[str, str]] = {}  # participant -> {output: connector}
+    units: set[str] = set()
+    names = _ResourceNames()
+    decimation = system.decimation
+    step_hints: dict[str, float] = {}
+
+    for pspec in spec.participants:
+        name = pspec.name
+        participant = system.participants[name]
+        parameters: list[tuple[str, str, str]] = []  # (name, ssv type, value)
+        outputs = {n: n for n in participant.outputs}
+        if isinstance(participant, FMUParticipant):
+            fmu = Path(participant.path).resolve()
+            source = names.get(("fmu", fmu))
+            if source is None:
+                source = names.allocate(fmu.name, ("fmu", fmu))
+                shutil.copy2(fmu, resources / source)
+            variables = participant.info.variables
+            for key, value in pspec.parameters.items():
+                parameters.append((key, *_fmi_value(variables[key].type, value)))
+        elif isinstance(participant, ControllerParticipant):
+            registered = participant.registered_name
+            interface = controller_interface(registered)
+            source = names.get(("controller", registered))
+            if source is None:
+                source = names.allocate(f"{registered}.fmu", ("controller", registered))
+                build_controller_fmu(registered, resources / source)
+            outputs = interface.output_map()
+            by_name = {p.name: p for p in interface.parameters}
+            configured = controller_interface(registered, pspec.parameters)
+            configured_by_name = {p.name: p for p in configured.parameters}
+            for key in pspec.parameters:
+                p = configured_by_name[key]
+                parameters.append((by_name[key].fmi_name, *_fmi_value(p.fmi_type, p.start)))
+        elif isinstance(participant, SourceParticipant):
+            source = names.allocate(f"{name}.fmu", ("source", name))
+            # A decimated source (step: n T_s) holds its values for n T_s in cosim: the table
+            # FMU holds them on the same grid, so it is right in every importer (and the step
+            # hint below makes cosim and libcosim step it at n T_s too).
+            hold = decimation.get(name, 1) * spec.time.step if decimation.get(name, 1) != 1 else None
+            build_table_fmu(participant, resources / source, hold=hold)
+        else:
+            raise SSPExportError(f"participant '{name}' ({type(participant).__name__}) cannot be exported to SSP")
+        if decimation.get(name, 1) != 1 and not isinstance(participant, ControllerParticipant):
+            # (a controller FMU samples at its own sample_period, whatever step it is given)
+            step_hints[name] = decimation[name] * spec.time.step
+            if isinstance(participant, FMUParticipant):
+                report.warnings.append(
+                    f"participant '{name}' steps every {decimation[name]} communication steps; the SSD "
+                    f"carries that as an osp:StepSizeHint (libcosim), other importers step it at T_s")
+        source = f"resources/{source}"
+        report.components[name] = source
+        connector_names[name] = outputs
+        for output, connector in outputs.items():
+            report.signal_map[f"{name}.{output}"] = f"{name}.{connector}"
+
+        component = Component()
+        component.name = name
+        component.component_type = FMU_TYPE
+        component.source = source
+        for kind, group in (("input", participant.inputs), ("output", participant.outputs)):
+            for vname, variable in group.items():
+                choice = _type_choice(variable)
+                if choice is None:
+                    raise SSPExportError(f"participant '{name}': variable '{vname}' has type {variable.type}, "
+                                         f"which cosim does not export to SSP")
+                connector = outputs.get(vname, vname) if kind == "output" else vname
+                component.connectors.append(Connector(name=connector, kind=kind, type_=choice))
+                if variable.type == "Real" and variable.unit:
+                    units.add(variable.unit)
+        if parameters:
+            ssv = f"resources/{names.allocate(f'{name}.ssv')}"
+            _write_ssv(root / ssv, parameters)
+            schema.validate(root / ssv, "ssv")
+            component.parameter_bindings = [ParameterBinding(source=ssv)]
+            report.parameter_sets[name] = ssv
+        ssd_system.elements.append(component)
+
+    connection_class = _connection_class()
+    for c in system.connections:
+        start = connector_names[c.source.participant].get(c.source.variable, c.source.variable)
+        declared = c.explicit or c.convert is not None
+        ssd_system.connections.append(connection_class(
+            c.scale, c.offset, declared, start_element=c.source.participant, start_connector=start,
+            end_element=c.target.participant, end_connector=c.target.variable))
+
+    ssd_path = root / "SystemStructure.ssd"
+    with SSD(ssd_path, mode="w") as ssd:
+        ssd.name = spec.name
+        ssd.version = "1.0"
+        ssd.system = ssd_system
+        experiment = DefaultExperiment()
+        experiment.start_time = spec.time.start
+        experiment.stop_time = spec.time.stop
+        osp = Annotation("com.opensimulationplatform")
+        algorithm = _element("osp", "Algorithm")
+        algorithm.append(_element("osp", "FixedStepAlgorithm", baseStepSize=xs_double(spec.time.step)))
+        osp.add_element(algorithm)
+        experiment.annotations.add_annotation(osp)
+        own = Annotation("urn:cosim")
+        own.add_element(_element("cosim", "Experiment", step=xs_double(spec.time.step),
+                                 algorithm=spec.algorithm, on_nan=spec.on_nan))
+        experiment.annotations.add_annotation(own)
+        ssd.default_experiment = experiment
+        for unit in sorted(units):
+            definition = KNOWN.get(unit)
+            if definition is None:
+                report.warnings.append(f"unit '{unit}' has no SI definition in cosim's table; it is written "
+                                       f"on the connectors but not defined in ssd:Units")
+                continue
+            ssd.units.add_unit(Unit(unit, BaseUnit(definition.attributes())))
+    _post_process(ssd_path, step_hints)
+    schema.validate(ssd_path, "ssd")
+    for warning in report.warnings:
+        log.warning("%s", warning)
+    return report
+
+
+def _element(prefix: str, local: str, **attrib):
+    from lxml import etree
+
+    return etree.Element(f"{{{NS[prefix]}}}{local}", attrib={k: str(v) for k, v in attrib.items()},
+                         nsmap={prefix: NS[prefix]})
+
+
+def _write_ssv(path: Path, parameters: list[tuple[str, str, str]]) -> None:
+    from pyssp_standard.ssv import SSV
+
+    with SSV(path, mode="w") as ssv:
+        ssv.name = PARAMETER_SET
+        ssv.version = "1.0"
+        for name, ssv_type, value in parameters:
+            ssv.add_parameter(name, ssv_type, value=value)
+        # pyssp_standard 0.9 keeps absent attributes (a Real's unit) as None, which lxml refuses.
+        for parameter in ssv.parameters:
+            attributes = parameter["type_value"].parameter
+            for key in [k for k, v in attributes.items() if v is None]:
+                del attributes[key]
+
+
+def _post_process(path: Path, hints: dict[str, float]) -> None:
+    """Fix what pyssp_standard 0.9 writes out of the schema's order (``ssd:Units`` after
+    ``ssd:DefaultExperiment``) and add libcosim's ``osp:StepSizeHint`` annotations (its Component
+    writes no annotations)."""
+    from lxml import etree
+
+    from cosim.ssp.xml import parse, tag
+
+    tree = parse(path)
+    root = tree.getroot()
+    experiment = root.find(tag("ssd", "DefaultExperiment"))
+    for name in ("Enumerations", "Units"):
+        element = root.find(tag("ssd", name))
+        if element is not None and experiment is not None:
+            experiment.addprevious(element)
+    for component in tree.getroot().iter(tag("ssd", "Component")):
+        if component.get("name") in hints:
+            annotations = etree.SubElement(component, tag("ssd", "Annotations"))
+            annotation = etree.SubElement(annotations, tag("ssc", "Annotation"), type="com.opensimulationplatform")
+            annotation.append(_element("osp", "StepSizeHint", value=xs_double(hints[component.get("name")])))
+    # Declare every namespace on the root: libcosim's parser (boost property_tree) reads an
+    # xmlns attribute on osp:Algorithm as a child element and rejects it as an unknown algorithm.
+    etree.cleanup_namespaces(tree, top_nsmap={p: NS[p] for p in ("ssd", "ssc", "osp", "cosim")})
+    tree.write(str(path), xml_declaration=True, encoding="utf-8", pretty_print=True)

@@ -1,0 +1,319 @@
+"""The fixed-step master algorithm: who steps when, in which order, and how values move.
+
+Time is a communication step ``T_s`` and integer step counts (see :mod:`cosim.master.time`).
+Participant ``p`` has a decimation factor ``n_p`` (its step is ``n_p T_s``); at macro step
+``k`` it steps from ``t_k`` by ``n_p T_s`` when ``k mod n_p = 0`` (multi-rate, as libcosim's
+fixed-step algorithm). Its inputs are written just before it steps.
+
+Orderings
+---------
+``jacobi``
+    Every participant due at ``t_k`` steps with inputs taken from the outputs at ``t_k``;
+    values move after all steps. Every connection carries one communication step of delay
+    for outputs computed in a step (controllers). This is libcosim's and Ecos' behaviour.
+``gauss-seidel``
+    Participants step one after another. A connection out of an output with *direct
+    feedthrough* (an output that depends, within the time instant, on an input that is driven:
+    from the FMU's ModelStructure, and every output of a controller) carries the value its source
+    has just computed in this macro step, so its source steps first; every other connection
+    carries the value at ``t_k``. The order is a topological sort of the feedthrough
+    connections; a cycle among them is an algebraic loop and is rejected with the cycle named.
+    A controller in a loop with a plant thus applies ``u_k = f(y(t_k))`` on ``[t_k, t_k+1)``.
+
+Initialisation (after every participant's ``setup``, i.e. in initialisation mode) propagates
+values along all connections, in order, as many rounds as there are participants, so start
+values and parameters reach every input before the first step.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from cosim.errors import AlgebraicLoopError, NonFiniteOutputError, StepSizeError
+from cosim.master.connections import Connection
+from cosim.master.participant import Participant
+
+Ordering = Literal["gauss-seidel", "jacobi"]
+NaNPolicy = Literal["fail", "warn"]
+
+log = logging.getLogger("cosim.master.algorithm")
+
+
+@dataclass(frozen=True)
+class Transfer:
+    """Copy ``target.inputs[ti] = scale * source.outputs[si] + offset``."""
+
+    source: int
+    source_index: int
+    target: int
+    target_index: int
+    scale: float
+    offset: float
+
+
+def _feeds_through(participant: Participant, output: str, driven_inputs: set[str]) -> bool:
+    if getattr(participant, "outputs_computed_in_step", False):
+        return True  # a sampled controller: its output at t_k is what it computes in the step from t_k
+    depends = participant.outputs[output].depends_on
+    if depends is None:
+        return bool(driven_inputs)
+    return bool(set(depends) & driven_inputs)
+
+
+def _find_cycle(nodes: Sequence[str], edges: Mapping[str, list[tuple[str, str]]]) -> list[str] | None:
+    """A cycle in the graph as a list of edge labels, or None. Iterative DFS with colours."""
+    colour = {n: 0 for n in nodes}
+    for root in nodes:
+        if colour[root]:
+            continue
+        stack = [(root, iter(edges.get(root, [])))]
+        path: list[tuple[str, str]] = []
+        colour[root] = 1
+        while stack:
+            node, children = stack[-1]
+            advanced = False
+            for child, label in children:
+                if colour[child] == 1:
+                    labels = [lab for _, lab in path] + [label]
+                    starts = [n for n, _ in path] + [node]
+                    return labels[starts.index(child):]
+                if colour[child] == 0:
+                    colour[child] = 1
+                    path.append((node, label))
+                    stack.append((child, iter(edges.get(child, []))))
+                    advanced = True
+                    break
+            if not advanced:
+                colour[node] = 2
+                stack.pop()
+                if path:
+                    path.pop()
+    return None
+
+
+def _topological_order(names: Sequence[str], edges: Mapping[str, list[tuple[str, str]]]) -> list[str]:
+    """Kahn's algorithm, stable: ties keep declaration order."""
+    indegree = {n: 0 for n in names}
+    for source in names:
+        for target, _ in edges.get(source, []):
+            indegree[target] += 1
+    order: list[str] = []
+    ready = [n for n in names if indegree[n] == 0]
+    while ready:
+        node = ready.pop(0)
+        order.append(node)
+        for target, _ in edges.get(node, []):
+            indegree[target] -= 1
+            if indegree[target] == 0:
+                ready.append(target)
+                ready.sort(key=list(names).index)
+    return order
+
+
+class FixedStepAlgorithm:
+    """Steps participants at integer multiples of ``base_step`` and moves values between them.
+
+    Parameters
+    ----------
+    participants : name -> participant, in declaration order.
+    connections : resolved connections (unit conversions filled in).
+    base_step : the communication step T_s [s].
+    decimation : name -> integer step multiple (default 1).
+    recorded : name -> outputs to expose for observers in addition to the connected ones.
+    ordering : ``"gauss-seidel"`` (default) or ``"jacobi"``.
+    nan_policy : ``"fail"`` raises :class:`NonFiniteOutputError` on a NaN/inf output,
+        ``"warn"`` logs it once per variable and goes on.
+    """
+
+    def __init__(self, participants: Mapping[str, Participant], connections: Sequence[Connection],
+                 base_step: float, decimation: Mapping[str, int] | None = None,
+                 recorded: Mapping[str, Sequence[str]] | None = None,
+                 ordering: Ordering = "gauss-seidel", nan_policy: NaNPolicy = "fail"):
+        if ordering not in ("gauss-seidel", "jacobi"):
+            raise ValueError(f"ordering must be 'gauss-seidel' or 'jacobi', got {ordering!r}")
+        if nan_policy not in ("fail", "warn"):
+            raise ValueError(f"nan_policy must be 'fail' or 'warn', got {nan_policy!r}")
+        self.participants = dict(participants)
+        self.names = list(self.participants)
+        self.base_step = base_step
+        self.ordering = ordering
+        self.nan_policy = nan_policy
+        self.decimation = {n: 1 for n in self.names}
+        for name, factor in (decimation or {}).items():
+            if not isinstance(factor, int) or isinstance(factor, bool) or factor < 1:
+                raise StepSizeError(f"participant '{name}': step multiple must be a positive integer, got {factor!r}")
+            self.decimation[name] = factor
+        self.connections = list(connections)
+        self._expose(recorded or {})
+        self.order = self._order()
+        self._warned: set[tuple[str, str]] = set()
+
+    # -- plan -----------------------------------------------------------------------------------
+
+    def _expose(self, recorded: Mapping[str, Sequence[str]]) -> None:
+        inputs: dict[str, list[str]] = {n: [] for n in self.names}
+        outputs: dict[str, list[str]] = {n: [] for n in self.names}
+        for c in self.connections:
+            inputs[c.target.participant].append(c.target.variable)
+            if c.source.variable not in outputs[c.source.participant]:
+                outputs[c.source.participant].append(c.source.variable)
+        for name, variables in recorded.items():
+            for variable in variables:
+                if variable not in outputs[name]:
+                    outputs[name].append(variable)
+        self.exposed_inputs = inputs
+        self.exposed_outputs = outputs
+        for name, participant in self.participants.items():
+            participant.expose(inputs[name], outputs[name])
+
+    def _feedthrough_edges(self) -> dict[str, list[tuple[str, str]]]:
+        driven = {n: set(self.exposed_inputs[n]) for n in self.names}
+        edges: dict[str, list[tuple[str, str]]] = {n: [] for n in self.names}
+        for c in self.connections:
+            source = self.participants[c.source.participant]
+            if _feeds_through(source, c.source.variable, driven[c.source.participant]):
+                edges[c.source.participant].append((c.target.participant, f"{c.source} -> {c.target}"))
+        return edges
+
+    def _order(self) -> list[str]:
+        if self.ordering == "jacobi":
+            self._immediate = set()
+            return list(self.names)
+        edges = self._feedthrough_edges()
+        cycle = _find_cycle(self.names, edges)
+        if cycle:
+            raise AlgebraicLoopError(
+                "algebraic loop through direct feedthrough: " + ", then ".join(cycle)
+                + ". Every output on this cycle depends on an input within the same time instant "
+                  "(ModelStructure); connect an output without feedthrough, or use algorithm: jacobi")
+        self._immediate = {label for targets in edges.values() for _, label in targets}
+        return _topological_order(self.names, edges)
+
+    def _transfers(self, immediate: bool) -> list[Transfer]:
+        index = {n: i for i, n in enumerate(self.names)}
+        result = []
+        for c in self.connections:
+            label = f"{c.source} -> {c.target}"
+            if (label in self._immediate) != immediate:
+                continue
+            result.append(Transfer(
+                index[c.source.participant],
+                self.exposed_outputs[c.source.participant].index(c.source.variable),
+                index[c.target.participant],
+                self.exposed_inputs[c.target.participant].index(c.target.variable),
+                c.scale, c.offset))
+        return result
+
+    # -- run ------------------------------------------------------------------------------------
+
+    def initialize(self, start_time: float, stop_time: float | None) -> None:
+        """Set up every participant, propagate values in initialisation mode, then start."""
+        plist = [self.participants[n] for n in self.names]
+        self._plist = plist
+        self._inputs = [p.buffers.inputs for p in plist]
+        # What consumers and observers see. A participant with a step of n T_s (n > 1) computes
+        # its outputs at t_k + n T_s in the step from t_k; they become visible only when that
+        # time is reached (after macro step k + n - 1), as in libcosim. A sampled controller's
+        # outputs hold from t_k on (zero-order hold) and are visible at once.
+        self._outputs = []
+        self._pending = []
+        for i, p in enumerate(plist):
+            factor = self.decimation[self.names[i]]
+            if factor > 1 and not getattr(p, "outputs_computed_in_step", False):
+                published = p.buffers.outputs.copy()
+                self._pending.append((i, p.buffers.outputs, published, factor))
+                self._outputs.append(published)
+            else:
+                self._outputs.append(p.buffers.outputs)
+        self._snapshot = self._transfers(immediate=False)
+        immediate = self._transfers(immediate=True)
+        index = {n: i for i, n in enumerate(self.names)}
+        self._after = {i: [t for t in immediate if t.source == i] for i in range(len(plist))}
+        self._steps = [(index[n], self.participants[n], self.decimation[n]) for n in self.order]
+        self._checked = [not getattr(p, "outputs_always_finite", False) for p in plist]
+        all_transfers = self._snapshot + immediate
+        for participant in (self.participants[n] for n in self.order):
+            participant.setup(start_time, stop_time)
+        for _ in range(max(1, len(plist))):
+            for i, participant, _ in self._steps:
+                participant.set_inputs(self._inputs[i])
+                participant.get_outputs()
+                self._publish_all()
+                self._apply(all_transfers)
+        for _, participant, _ in self._steps:
+            participant.start()
+        for i, participant, _ in self._steps:
+            participant.get_outputs()
+            self._check_finite(i, start_time)
+        self._publish_all()
+        self._apply(all_transfers)
+
+    def published(self, name: str) -> np.ndarray:
+        """The output values of participant ``name`` as consumers and observers see them now."""
+        return self._outputs[self.names.index(name)]
+
+    def _publish_all(self) -> None:
+        for _, computed, published, _ in self._pending:
+            published[:] = computed
+
+    def _apply(self, transfers: Sequence[Transfer]) -> None:
+        inputs, outputs = self._inputs, self._outputs
+        for t in transfers:
+            inputs[t.target][t.target_index] = t.scale * outputs[t.source][t.source_index] + t.offset
+
+    def _check_finite(self, i: int, time: float) -> None:
+        # Fast path: the sum of finite floats is finite unless it overflows, which the exact
+        # check below then clears. Costs well under a microsecond for a handful of outputs.
+        participant = self._plist[i]
+        values = participant.buffers.outputs
+        if math.isfinite(sum(values.tolist())) or np.isfinite(values).all():
+            return
+        for name, value in zip(participant.buffers.output_names, values.tolist()):
+            if math.isfinite(value):
+                continue
+            if self.nan_policy == "fail":
+                raise NonFiniteOutputError(participant.name, name, float(value), time)
+            if (participant.name, name) not in self._warned:
+                self._warned.add((participant.name, name))
+                log.warning("participant '%s': output '%s' is %s at t = %g s", participant.name, name, value, time)
+
+    def do_step(self, step_index: int, t: float) -> None:
+        """Macro step ``step_index``: from ``t = t_k`` to ``t_k + T_s``."""
+        self._apply(self._snapshot)
+        inputs, after, checked, h = self._inputs, self._after, self._checked, self.base_step
+        for i, participant, factor in self._steps:
+            if step_index % factor:
+                continue
+            participant.set_inputs(inputs[i])
+            participant.do_step(t, h * factor)
+            participant.get_outputs()
+            if checked[i]:
+                self._check_finite(i, t + h * factor)
+            if after[i]:
+                self._apply(after[i])
+        for _, computed, published, factor in self._pending:
+            if (step_index + 1) % factor == 0:  # the time its last step computed is reached
+                published[:] = computed
+
+    def terminate(self, failed: bool = False) -> None:
+        """Terminate every participant (all of them, even if one fails); re-raise the first error.
+
+        ``failed``: the run did not complete, so no participant's state can be trusted (an FMU
+        instance is then freed, never kept for reuse).
+        """
+        first: Exception | None = None
+        for participant in self.participants.values():
+            try:
+                if failed and hasattr(participant, "abandon"):
+                    participant.abandon()
+                participant.terminate()
+            except Exception as exc:  # keep going: every FMU must be freed
+                first = first or exc
+        if first is not None:
+            raise first

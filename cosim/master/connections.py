@@ -1,0 +1,162 @@
+"""Connections: one output drives one or more inputs, checked once before the run.
+
+A connection ``from: plant.v`` -> ``to: mpc.v`` is valid when both ends exist, the source is an
+output and the target an input, their types match, their units agree (or the connection declares
+a conversion) and no input is driven twice. :func:`check_connections` lists every violation at
+once as :class:`ConnectionProblem` records, so the run-file validator can attach file and line.
+
+Unit conversion: ``target = scale * source + offset``. A connection may give ``scale``/``offset``
+explicitly, or ``convert: auto`` to take them from the table of known linear conversions below
+(between units that are both declared). A side with no declared unit (``""``) is not checked.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from cosim.errors import did_you_mean
+from cosim.master.participant import Participant
+
+# (from unit, to unit) -> scale; the reverse direction is derived.
+_KNOWN_SCALES = {
+    ("rad", "deg"): 180.0 / math.pi,
+    ("rad/s", "deg/s"): 180.0 / math.pi,
+    ("m/s", "km/h"): 3.6,
+    ("m", "km"): 1e-3,
+    ("m", "mm"): 1e3,
+    ("s", "ms"): 1e3,
+    ("rad/s", "rpm"): 60.0 / (2.0 * math.pi),
+    ("1", "%"): 100.0,
+}
+
+
+def normalise_unit(unit: str) -> str:
+    """Spelling-insensitive unit: ``m/s^2`` and ``m/s2`` compare equal."""
+    return unit.replace("^", "").replace(" ", "")
+
+
+def known_scale(from_unit: str, to_unit: str) -> float | None:
+    """Scale of the known linear conversion ``from_unit -> to_unit``, or None."""
+    a, b = normalise_unit(from_unit), normalise_unit(to_unit)
+    if a == b:
+        return 1.0
+    if (a, b) in _KNOWN_SCALES:
+        return _KNOWN_SCALES[(a, b)]
+    if (b, a) in _KNOWN_SCALES:
+        return 1.0 / _KNOWN_SCALES[(b, a)]
+    return None
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """``participant.variable``; the variable name may itself contain dots (FMI structured names)."""
+
+    participant: str
+    variable: str
+
+    @classmethod
+    def parse(cls, text: str) -> Endpoint:
+        participant, dot, variable = str(text).partition(".")
+        if not dot or not participant or not variable:
+            raise ValueError(f"'{text}' is not of the form participant.variable")
+        return cls(participant, variable)
+
+    def __str__(self) -> str:
+        return f"{self.participant}.{self.variable}"
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``target = scale * source + offset``; ``convert='auto'`` fills scale from the unit table."""
+
+    source: Endpoint
+    target: Endpoint
+    scale: float = 1.0
+    offset: float = 0.0
+    convert: str | None = None
+    explicit: bool = False  # scale/offset were declared (even as 1 and 0): units are not compared
+
+
+@dataclass(frozen=True)
+class ConnectionProblem:
+    """A problem with connection number ``index``; ``field`` is ``from``, ``to`` or ``""``."""
+
+    index: int
+    field: str
+    message: str
+
+
+def _endpoint_problem(participants: Mapping[str, Participant], end: Endpoint, want: str) -> str | None:
+    participant = participants.get(end.participant)
+    if participant is None:
+        return f"no participant named '{end.participant}' (participants: {', '.join(participants)})"
+    wanted = participant.outputs if want == "output" else participant.inputs
+    if end.variable in wanted:
+        return None
+    other = participant.inputs if want == "output" else participant.outputs
+    variables = getattr(participant, "variables", {})
+    if end.variable in other or end.variable in variables:
+        causality = "an input" if end.variable in participant.inputs else (
+            "an output" if end.variable in participant.outputs else
+            f"a {variables[end.variable].causality}")
+        return f"participant '{end.participant}': '{end.variable}' is {causality}, not an {want}"
+    
+    hint = did_you_mean(end.variable, list(wanted))
+    return f"participant '{end.participant}' has no {want} '{end.variable}'{hint}"
+
+
+def resolve_conversion(connection: Connection, from_unit: str, to_unit: str) -> tuple[Connection, str | None]:
+    """The connection with its scale set, and a problem message if the units disagree."""
+    explicit = connection.explicit or connection.scale != 1.0 or connection.offset != 0.0
+    if connection.convert == "auto":
+        if not from_unit or not to_unit:
+            return connection, "convert: auto needs declared units on both ends"
+        scale = known_scale(from_unit, to_unit)
+        if scale is None:
+            return connection, f"no known conversion from [{from_unit}] to [{to_unit}]; give scale/offset"
+        return Connection(connection.source, connection.target, scale, 0.0, "auto"), None
+    if explicit or not from_unit or not to_unit:
+        return connection, None
+    if normalise_unit(from_unit) == normalise_unit(to_unit):
+        return connection, None
+    scale = known_scale(from_unit, to_unit)
+    hint = f"; add 'convert: auto' (x {scale:g})" if scale is not None else "; declare scale/offset"
+    return connection, (f"unit mismatch: {connection.source} is [{from_unit}] but "
+                        f"{connection.target} expects [{to_unit}]{hint}")
+
+
+def check_connections(participants: Mapping[str, Participant],
+                      connections: Sequence[Connection]) -> tuple[list[Connection], list[ConnectionProblem]]:
+    """Check all connections; returns them with resolved conversions, and every problem found."""
+    problems: list[ConnectionProblem] = []
+    resolved: list[Connection] = []
+    drivers: dict[Endpoint, int] = {}
+    for index, connection in enumerate(connections):
+        bad = False
+        for field, end, want in (("from", connection.source, "output"), ("to", connection.target, "input")):
+            message = _endpoint_problem(participants, end, want)
+            if message:
+                problems.append(ConnectionProblem(index, field, message))
+                bad = True
+        if connection.target in drivers:
+            problems.append(ConnectionProblem(index, "to", (
+                f"input {connection.target} is already driven by connections[{drivers[connection.target]}]; "
+                f"each input may have one driver")))
+            bad = True
+        else:
+            drivers[connection.target] = index
+        if bad:
+            resolved.append(connection)
+            continue
+        source = participants[connection.source.participant].outputs[connection.source.variable]
+        target = participants[connection.target.participant].inputs[connection.target.variable]
+        if source.type != target.type:
+            problems.append(ConnectionProblem(index, "", (
+                f"type mismatch: {connection.source} is {source.type} but {connection.target} is {target.type}")))
+        fixed, message = resolve_conversion(connection, source.unit, target.unit)
+        if message:
+            problems.append(ConnectionProblem(index, "", message))
+        resolved.append(fixed)
+    return resolved, problems

@@ -1,0 +1,119 @@
+"""An execution owns time and the step counter; the algorithm owns stepping, observers watch.
+
+One macro step is: tell manipulators a step is about to start, let the algorithm step, advance
+the step counter, tell observers the step is complete. Time is kept in integer ticks
+(:mod:`cosim.master.time`): the communication point of step ``k`` is ``start + k * T_s`` in integers,
+converted to seconds only when handed to participants and observers.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+from cosim.errors import StepSizeError
+from cosim.master.algorithm import FixedStepAlgorithm
+from cosim.master.time import TimeResolutionError, to_seconds, to_ticks
+
+
+class Observer(Protocol):
+    """Receives execution events; reads values, never writes them."""
+
+    def simulation_initialized(self, step: int, time: float) -> None: ...
+
+    def step_complete(self, step: int, time: float) -> None: ...
+
+    def simulation_ended(self, error: BaseException | None) -> None: ...
+
+
+class Manipulator(Protocol):
+    """Is told each step before it starts; may change inputs or parameters."""
+
+    def step_commencing(self, step: int, time: float) -> None: ...
+
+
+def _ticks(label: str, seconds: float) -> int:
+    try:
+        return to_ticks(seconds)
+    except (TimeResolutionError, ValueError, TypeError) as exc:
+        raise StepSizeError(f"{label} = {seconds!r}: {exc}") from None
+
+
+class Execution:
+    """Runs ``algorithm`` from ``start_time`` to ``stop_time`` [s] in steps of its base step."""
+
+    def __init__(self, algorithm: FixedStepAlgorithm, start_time: float, stop_time: float,
+                 observers: Sequence[Observer] = (), manipulators: Sequence[Manipulator] = ()):
+        self.algorithm = algorithm
+        self.start_ticks = _ticks("start time", start_time)
+        self.stop_ticks = _ticks("stop time", stop_time)
+        self.step_ticks = _ticks("communication step", algorithm.base_step)
+        if self.step_ticks <= 0:
+            raise StepSizeError(f"communication step must be > 0, got {algorithm.base_step} s")
+        span = self.stop_ticks - self.start_ticks
+        if span <= 0:
+            raise StepSizeError(f"stop time {stop_time} s must be after start time {start_time} s")
+        if span % self.step_ticks:
+            raise StepSizeError(f"the run length {to_seconds(span)} s is not a whole number of "
+                                f"communication steps of {algorithm.base_step} s")
+        self.total_steps = span // self.step_ticks
+        self.observers = list(observers)
+        self.manipulators = list(manipulators)
+        self.step_count = 0
+        self._initialized = False
+        self.initialize_seconds = 0.0  # wall time of setup + initialisation (FMU loading)
+        self.run_seconds = 0.0  # wall time of run() up to termination
+
+    def time_of(self, step: int) -> float:
+        """Communication point of macro step ``step`` [s], computed in integer ticks."""
+        return to_seconds(self.start_ticks + step * self.step_ticks)
+
+    @property
+    def time(self) -> float:
+        return self.time_of(self.step_count)
+
+    def initialize(self) -> None:
+        self.algorithm.initialize(self.time_of(0), to_seconds(self.stop_ticks))
+        self._initialized = True
+        for observer in self.observers:
+            observer.simulation_initialized(0, self.time_of(0))
+
+    def step(self) -> None:
+        if not self._initialized:
+            raise RuntimeError("Execution.step() before initialize()")
+        k = self.step_count
+        t = self.time_of(k)
+        for manipulator in self.manipulators:
+            manipulator.step_commencing(k, t)
+        self.algorithm.do_step(k, t)
+        self.step_count = k + 1
+        t_next = self.time_of(k + 1)
+        for observer in self.observers:
+            observer.step_complete(k + 1, t_next)
+
+    def run(self, progress: Callable[[int], None] | None = None) -> None:
+        """Initialise, step to the stop time, terminate; observers always hear the end."""
+        error: BaseException | None = None
+        started = time.perf_counter()
+        try:
+            self.initialize()
+            self.initialize_seconds = time.perf_counter() - started
+            while self.step_count < self.total_steps:
+                self.step()
+                if progress is not None:
+                    progress(self.step_count)
+        except BaseException as exc:
+            error = exc
+            raise
+        finally:
+            self.run_seconds = time.perf_counter() - started
+            try:
+                self.algorithm.terminate(failed=error is not None)
+            except Exception as exc:
+                if error is None:
+                    error = exc
+                    raise
+            finally:
+                for observer in self.observers:
+                    observer.simulation_ended(error)

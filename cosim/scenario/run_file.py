@@ -1,0 +1,304 @@
+"""The run-file schema: YAML -> frozen dataclasses, with every structural problem listed.
+
+A run file (see ``docs/run-files.md``)::
+
+    name: demo                      # optional, default: the file's stem
+    description: ...                # optional
+    time: {start: 0, stop: 60, step: 0.1}     # step = communication step T_s [s]
+    algorithm: gauss-seidel         # or jacobi
+    on_nan: fail                    # or warn
+    participants:
+      plant:  {fmu: ../fmus/build/VehicleLongitudinal.fmu, role: longitudinal_plant,
+               parameters: {m: 1500}, step: 0.1}
+      ctrl:   {controller: pi_speed, parameters: {kp: 0.8}}
+      road:   {source: {theta: {profile: piecewise_linear, times: [0, 10], values: [0, 0.1], unit: rad}}}
+    connections:
+      - {from: plant.v, to: ctrl.v}
+    record: [plant.v, ctrl.u]       # or 'all' (default): every output of every participant
+    output: {dir: out/demo, format: [csv, parquet]}
+
+Paths of FMUs and CSV files are relative to the run file. This module checks structure and
+types only; :mod:`cosim.system.build` checks what needs the FMUs and controllers.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from cosim.description.run import (
+    FORMATS,
+    NAME_PATTERN,
+    PROFILE_KINDS,
+    ConnectionSpec,
+    ParticipantSpec,
+    RunSpec,
+    SignalSpec,
+    TimeSpec,
+)
+from cosim.documents.loader import LineDict, load_yaml, parse_yaml
+from cosim.documents.reader import DocumentReader, join
+
+
+def _parameters(reader: DocumentReader, node: LineDict, path: str) -> dict[str, Any]:
+    if "parameters" not in node:
+        return {}
+    value = node["parameters"]
+    p = join(path, "parameters")
+    if not isinstance(value, dict):
+        reader.add(p, node.line_of("parameters"), "expected a mapping of parameter names to values")
+        return {}
+    result = {}
+    for key, item in value.items():
+        reader.lines[join(p, str(key))] = value.line_of(key)
+        if isinstance(item, dict):
+            reader.add(join(p, str(key)), value.line_of(key), "expected a value, got a mapping")
+            continue
+        result[str(key)] = list(item) if isinstance(item, list) else item
+    return result
+
+
+def _signal(reader: DocumentReader, name: str, node: Any, path: str, line: int | None, base: Path) -> SignalSpec | None:
+    if isinstance(node, (int, float)) and not isinstance(node, bool):
+        return SignalSpec(name, path, "constant", value=float(node))
+    common = ("unit", "description")
+    node = reader.mapping(node, path, line, required=("profile",),
+                          optional=("times", "values", "value", "file", "column", "time_column",
+                                    "interpolation", *common))
+    if node is None:
+        return None
+    profile = reader.string(node, "profile", path, choices=PROFILE_KINDS)
+    unit = reader.string(node, "unit", path, default="")
+    description = reader.string(node, "description", path, default="")
+    spec = dict(name=name, path=path, profile=profile or "constant", unit=unit, description=description)
+    if profile in ("piecewise_linear", "step"):
+        for key in ("times", "values"):
+            if key not in node:
+                reader.add(path, node.line, f"profile '{profile}' needs '{key}'")
+        times = reader.number_list(node, "times", path) or []
+        values = reader.number_list(node, "values", path) or []
+        if times and values and len(times) != len(values):
+            reader.add(join(path, "values"), node.line_of("values"),
+                       f"has {len(values)} entries but times has {len(times)}")
+        elif times and any(b <= a for a, b in zip(times, times[1:])):
+            reader.add(join(path, "times"), node.line_of("times"), "must be strictly increasing")
+        return SignalSpec(**spec, times=tuple(times), values=tuple(values),
+                          interpolation="linear" if profile == "piecewise_linear" else "step")
+    if profile == "constant":
+        if "value" not in node:
+            reader.add(path, node.line, "profile 'constant' needs 'value'")
+        return SignalSpec(**spec, value=reader.number(node, "value", path, default=0.0))
+    if profile == "csv":
+        for key in ("file", "column"):
+            if key not in node:
+                reader.add(path, node.line, f"profile 'csv' needs '{key}'")
+        file = reader.string(node, "file", path)
+        return SignalSpec(**spec, file=Path(os.path.normpath(base / file)) if file else None,
+                          column=reader.string(node, "column", path),
+                          time_column=reader.string(node, "time_column", path, default="time"),
+                          interpolation=reader.string(node, "interpolation", path, default="linear",
+                                                      choices=("linear", "step")))
+    return None
+
+
+def _participant(reader: DocumentReader, name: Any, node: Any, path: str, line: int | None, base: Path) -> ParticipantSpec | None:
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        reader.add(path, line, f"participant name {name!r} must be an identifier (letters, digits, _)")
+        return None
+    kinds = [k for k in ("fmu", "controller", "source", "ssp") if isinstance(node, dict) and k in node]
+    node = reader.mapping(node, path, line, optional=(
+        "fmu", "controller", "source", "ssp", "prefix", "parameters", "step", "role", "requires", "logging",
+        "description"))
+    if node is None:
+        return None
+    if len(kinds) != 1:
+        reader.add(path, node.line, "a participant needs exactly one of 'fmu', 'controller', 'source' or 'ssp'"
+                   + (f" (found {', '.join(kinds)})" if kinds else ""))
+        return None
+    if "prefix" in node and kinds[0] != "ssp":
+        reader.add(join(path, "prefix"), node.line_of("prefix"), "'prefix' is for 'ssp' participants only")
+    kind = kinds[0]
+    requires_inputs: list[str] = []
+    requires_outputs: list[str] = []
+    if "requires" in node:
+        req = reader.mapping(node["requires"], join(path, "requires"), node.line_of("requires"),
+                             optional=("inputs", "outputs"))
+        requires_inputs = reader.string_list(req, "inputs", join(path, "requires")) or []
+        requires_outputs = reader.string_list(req, "outputs", join(path, "requires")) or []
+    spec: dict[str, Any] = dict(
+        name=name, path=path, kind=kind, parameters=_parameters(reader, node, path),
+        step=reader.number(node, "step", path, positive=True), role=reader.string(node, "role", path),
+        requires_inputs=tuple(requires_inputs), requires_outputs=tuple(requires_outputs),
+        logging=bool(reader.boolean(node, "logging", path, default=False)))
+    if kind != "fmu" and "logging" in node:
+        reader.add(join(path, "logging"), node.line_of("logging"), "logging applies to FMU participants only")
+    if kind == "fmu":
+        fmu = reader.string(node, "fmu", path)
+        if fmu is not None and not fmu.strip():
+            reader.add(join(path, "fmu"), node.line_of("fmu"), "expected the path of an .fmu file, got an empty string")
+            return None
+        spec["fmu"] = Path(os.path.normpath(base / fmu)) if fmu else None
+    elif kind == "controller":
+        spec["controller"] = reader.string(node, "controller", path)
+    elif kind == "ssp":  # a system of FMUs from an .ssp archive (cosim.ssp.expand_ssp_participants)
+        ssp = reader.string(node, "ssp", path)
+        spec["ssp"] = Path(os.path.normpath(base / ssp)) if ssp else None
+        prefix = reader.string(node, "prefix", path)
+        if prefix is not None and prefix and not NAME_PATTERN.match(prefix):
+            reader.add(join(path, "prefix"), node.line_of("prefix"), f"prefix {prefix!r} must be an identifier")
+        spec["ssp_prefix"] = prefix
+    else:
+        signals_node = node["source"]
+        spath = join(path, "source")
+        if not isinstance(signals_node, dict) or not signals_node:
+            reader.add(spath, node.line_of("source"), "expected a mapping of signal names to profiles")
+            return None
+        signals = []
+        for key, value in signals_node.items():
+            kpath = join(spath, str(key))
+            reader.lines[kpath] = signals_node.line_of(key)
+            if not isinstance(key, str) or not NAME_PATTERN.match(key):
+                reader.add(kpath, signals_node.line_of(key), f"signal name {key!r} must be an identifier")
+                continue
+            signal = _signal(reader, key, value, kpath, signals_node.line_of(key), base)
+            if signal is not None:
+                signals.append(signal)
+        spec["signals"] = tuple(signals)
+        if spec["parameters"]:
+            reader.add(join(path, "parameters"), node.line_of("parameters"), "a source has no parameters")
+    return ParticipantSpec(**spec)
+
+
+def _connection(reader: DocumentReader, node: Any, path: str, line: int | None) -> ConnectionSpec | None:
+    node = reader.mapping(node, path, line, required=("from", "to"), optional=("scale", "offset", "convert"))
+    if node is None:
+        return None
+    source = reader.string(node, "from", path)
+    target = reader.string(node, "to", path)
+    for key, value in (("from", source), ("to", target)):
+        if value is not None and "." not in value:
+            reader.add(join(path, key), node.line_of(key), f"'{value}' is not of the form participant.variable")
+    convert = reader.string(node, "convert", path, choices=("auto",))
+    explicit = [k for k in ("scale", "offset") if k in node]
+    if convert and explicit:
+        reader.add(join(path, "convert"), node.line_of("convert"),
+                   f"convert: auto takes the conversion from the units; remove {' and '.join(explicit)} or convert")
+    return ConnectionSpec(path, source or "", target or "",
+                          reader.number(node, "scale", path, default=1.0),
+                          reader.number(node, "offset", path, default=0.0), convert, bool(explicit))
+
+
+def _metrics(reader: DocumentReader, top: LineDict) -> dict[str, Any] | None:
+    if "metrics" not in top:
+        return None
+    from cosim.report.metrics import METRICS
+
+    node = top["metrics"]
+    if isinstance(node, str):
+        node_kind, options = node, {}
+    elif isinstance(node, dict) and not isinstance(node.get("kind"), str):
+        reader.add("metrics.kind", node.line_of("kind") if "kind" in node else top.line_of("metrics"),
+                   f"expected the name of a metrics kind ({', '.join(METRICS)})")
+        return None
+    else:
+        kind_options = sorted({o for k in METRICS.values() for o in k.options})
+        node = reader.mapping(node, "metrics", top.line_of("metrics"), required=("kind",), optional=kind_options)
+        if node is None:
+            return None
+        node_kind, options = node.get("kind"), {k: v for k, v in node.items() if k != "kind"}
+    if node_kind not in METRICS:
+        reader.add("metrics.kind", top.line_of("metrics"),
+                   f"unknown metrics kind {node_kind!r}; known: {', '.join(METRICS)}")
+        return None
+    allowed = METRICS[node_kind].options
+    for key in options:
+        if key not in allowed:
+            reader.add_at(f"metrics.{key}", f"not an option of metrics kind '{node_kind}' ({', '.join(allowed)})")
+    return {"kind": node_kind, **options}
+
+
+def parse_run(data: Any, file: Path, text: str = "") -> RunSpec:
+    """Validate the structure of a parsed run file; ConfigError listing every problem."""
+    file = Path(file)
+    reader = DocumentReader(str(file))
+    top = reader.mapping(data, "", getattr(data, "line", 1), required=("time", "participants"),
+                         optional=("name", "description", "algorithm", "on_nan", "connections",
+                                   "record", "output", "metrics"))
+    if top is None:
+        reader.raise_if_problems()
+    base = file.parent
+    tnode = reader.mapping(top.get("time"), "time", top.line_of("time"), required=("stop", "step"), optional=("start",)) \
+        if "time" in top else None
+    start = reader.number(tnode, "start", "time", default=0.0)
+    stop = reader.number(tnode, "stop", "time")
+    step = reader.number(tnode, "step", "time", positive=True)
+    if step is not None and step <= 0:
+        step = None
+    if stop is not None and start is not None and stop <= start:
+        reader.add("time.stop", tnode.line_of("stop"), f"must be after time.start ({start}), got {stop}")
+
+    participants: list[ParticipantSpec] = []
+    broken: set[str] = set()
+    pnode = top.get("participants")
+    if "participants" in top:
+        if not isinstance(pnode, dict) or not pnode:
+            reader.add("participants", top.line_of("participants"), "expected a mapping of participant names to definitions")
+        else:
+            for name, value in pnode.items():
+                path = join("participants", str(name))
+                before = len(reader.problems)
+                spec = _participant(reader, name, value, path, pnode.line_of(name), base)
+                if spec is not None:
+                    participants.append(spec)
+                if spec is None or len(reader.problems) > before:
+                    broken.add(str(name))
+
+    connections: list[ConnectionSpec] = []
+    cnode = top.get("connections") or []
+    if not isinstance(cnode, list):
+        reader.add("connections", top.line_of("connections"), "expected a list of {from, to} mappings")
+    else:
+        for i, item in enumerate(cnode):
+            path = join("connections", i)
+            line = cnode.line_of(i) if hasattr(cnode, "line_of") else None
+            reader.lines[path] = line
+            spec = _connection(reader, item, path, line)
+            if spec is not None:
+                connections.append(spec)
+
+    record: list[str] | None = None
+    if "record" in top and top["record"] != "all":
+        record = reader.string_list(top, "record", "")
+        if record is None:
+            record = []
+    onode = reader.mapping(top["output"], "output", top.line_of("output"), optional=("dir", "format")) \
+        if "output" in top else None
+    formats = reader.string_list(onode, "format", "output") or ["csv"]
+    for fmt in formats:
+        if fmt not in FORMATS:
+            reader.add_at("output.format", f"unknown format '{fmt}'; use {' or '.join(FORMATS)}")
+    name = reader.string(top, "name", "", default=file.stem)
+    description = reader.string(top, "description", "", default="")
+    algorithm = reader.string(top, "algorithm", "", default="gauss-seidel", choices=("gauss-seidel", "jacobi"))
+    on_nan = reader.string(top, "on_nan", "", default="fail", choices=("fail", "warn"))
+    output_dir = reader.string(onode, "dir", "output")
+    metrics = _metrics(reader, top)
+    return RunSpec(
+        file=file, text=text, name=name, description=description, time=TimeSpec(start, stop, step),
+        algorithm=algorithm, on_nan=on_nan, participants=tuple(participants),
+        connections=tuple(connections), record=None if record is None else tuple(record),
+        output_dir=output_dir, formats=tuple(formats), lines=reader.lines,
+        problems=tuple(reader.problems), broken=frozenset(broken), metrics=metrics)
+
+
+def load_run(path: Path | str) -> RunSpec:
+    """Read, parse and structurally validate a run file."""
+    path = Path(path)
+    data = load_yaml(path)
+    return parse_run(data, path, path.read_text(encoding="utf-8"))
+
+
+def parse_run_text(text: str, file: Path | str) -> RunSpec:
+    """Like :func:`load_run` for YAML text; ``file`` sets the base folder and the messages' name."""
+    return parse_run(parse_yaml(text, str(file)), Path(file), text)

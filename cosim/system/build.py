@@ -1,0 +1,284 @@
+"""From a parsed run file to a checked system of participants, ready to run.
+
+Everything that needs the FMUs and controllers is checked here, before any participant is
+instantiated: FMU files exist and are FMUs, parameters exist and have the right type, controllers
+are registered and accept their parameters, step sizes are integer multiples of T_s, roles are
+satisfied, connections are valid, recorded signals exist. Every problem is collected with its
+file, line and key path and raised at once as one :class:`cosim.errors.ConfigError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from cosim.description.run import ParticipantSpec, RunSpec, SignalSpec
+from cosim.documents.reader import DocumentReader, join
+from cosim.errors import ConfigError, FMUError, Problem, did_you_mean
+from cosim.master.connections import Connection, Endpoint, check_connections
+from cosim.master.roles import ROLES, Role, interface_problems
+from cosim.master.time import step_ratio, to_ticks
+from cosim.participants.fmu import FMUParticipant, check_start_value
+from cosim.participants.fmu_archive import FMUInfo, read_fmu_info
+from cosim.participants.sources import Profile, SourceParticipant, read_csv_profile
+
+
+@dataclass
+class System:
+    """A checked run: participants, resolved connections and how to step and record them."""
+
+    spec: RunSpec
+    participants: dict[str, Any]
+    connections: list[Connection]
+    decimation: dict[str, int]
+    recorded: list[str]  # participant.variable
+    fmus: dict[str, FMUInfo] = field(default_factory=dict)
+
+
+class _Collector(DocumentReader):
+    """Problems of the build, located with the run file's key lines (``spec.lines``)."""
+
+    def __init__(self, spec: RunSpec):
+        super().__init__(str(spec.file))
+        self.lines = spec.lines
+        self.problems: list[Problem] = list(spec.problems)
+
+    def add(self, path: str, message: str, source: str | None = None) -> None:
+        self.problems.append(Problem(source or self.file, self.line(path), path, message))
+
+
+def _profile(signal: SignalSpec) -> Profile:
+    if signal.profile == "constant":
+        from cosim.participants.sources import constant
+
+        return constant(signal.value if signal.value is not None else 0.0)
+    if signal.profile == "csv":
+        return read_csv_profile(signal.file, signal.column, signal.time_column, signal.interpolation)
+    return Profile(signal.times, signal.values, signal.interpolation)
+
+
+def _build_source(spec: ParticipantSpec, out: _Collector) -> SourceParticipant | None:
+    profiles, units, descriptions = {}, {}, {}
+    for signal in spec.signals:
+        try:
+            profiles[signal.name] = _profile(signal)
+        except ValueError as exc:
+            out.add(signal.path, str(exc))
+            continue
+        units[signal.name] = signal.unit
+        descriptions[signal.name] = signal.description
+    if len(profiles) != len(spec.signals):
+        return None
+    return SourceParticipant(spec.name, profiles, units, descriptions)
+
+
+def _build_fmu(spec: ParticipantSpec, out: _Collector, infos: dict[str, FMUInfo]) -> FMUParticipant | None:
+    try:
+        info = read_fmu_info(spec.fmu)
+    except FMUError as exc:
+        out.add(join(spec.path, "fmu"), str(exc))
+        return None
+    infos[spec.name] = info
+    bad = False
+    for name, value in spec.parameters.items():
+        variable = info.variables.get(name)
+        if variable is None:
+            settable = [v.name for v in info.variables.values() if v.causality in ("parameter", "input")]
+            hint = did_you_mean(name, settable)
+            out.add(join(join(spec.path, "parameters"), name),
+                    f"{info.path.name} has no variable '{name}'{hint}")
+            bad = True
+            continue
+        message = check_start_value(variable, value)
+        if message:
+            out.add(join(join(spec.path, "parameters"), name), f"{info.path.name}: {message}")
+            bad = True
+    if bad:
+        return None
+    return FMUParticipant(spec.name, spec.fmu, spec.parameters, logging_on=spec.logging, info=info)
+
+
+def _build_controller(spec: ParticipantSpec, out: _Collector):
+    import controllers
+    from controllers.base import ParameterError
+    from cosim.participants.controller import ControllerParticipant
+
+    try:
+        registered = controllers.spec(spec.controller)
+    except KeyError as exc:
+        out.add(join(spec.path, "controller"), exc.args[0])
+        return None
+    try:
+        config = controllers.make_config(registered.config_cls, spec.parameters)
+    except ParameterError as exc:
+        message = str(exc)
+        key = next((k for k in spec.parameters if f"'{k}'" in message), None)
+        out.add(join(join(spec.path, "parameters"), key) if key else join(spec.path, "parameters"), message)
+        return None
+    except (ValueError, TypeError) as exc:
+        out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
+        return None
+    try:
+        controller = registered.factory(config)
+    except (ValueError, TypeError) as exc:
+        out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
+        return None
+    return ControllerParticipant(spec.name, controller, spec.controller)
+
+
+def _time_grid(spec: RunSpec, out: _Collector) -> tuple[int | None, int | None]:
+    """The communication step and the run length in ticks, or None where they are invalid."""
+    from cosim.master.time import TimeResolutionError
+
+    ticks = {}
+    for key in ("start", "stop", "step"):
+        value = getattr(spec.time, key)
+        if value is None:
+            ticks[key] = None
+            continue
+        try:
+            ticks[key] = to_ticks(value)
+        except (TimeResolutionError, ValueError, OverflowError) as exc:
+            out.add(f"time.{key}", f"{value!r} s cannot be a time here: {exc}")
+            ticks[key] = None
+    base = ticks["step"] if ticks["step"] and ticks["step"] > 0 else None
+    span = None
+    if ticks["start"] is not None and ticks["stop"] is not None:
+        span = ticks["stop"] - ticks["start"]
+        if base is not None and span > 0 and span % base:
+            out.add("time.stop", f"the run length {span / 1e9:g} s is not a whole number of communication "
+                                 f"steps of {base / 1e9:g} s")
+    return base, span
+
+
+def _decimation(spec: ParticipantSpec, participant, base: int | None, out: _Collector,
+                span: int | None = None) -> int:
+    if base is None:
+        return 1
+    if spec.kind == "controller":
+        if spec.step is not None:
+            out.add(join(spec.path, "step"), "a controller steps at its sample_period; set that parameter instead")
+        step = participant.step_size
+        where = join(spec.path, "parameters")
+        what = f"sample_period {step} s"
+    else:
+        if spec.step is None:
+            return 1
+        step = spec.step
+        where = join(spec.path, "step")
+        what = f"step {step} s"
+    try:
+        ratio = step_ratio(to_ticks(step), base)
+    except ValueError:
+        ratio = None
+    if ratio is None:
+        out.add(where, f"{what} is not a positive integer multiple of the communication step "
+                       f"time.step = {base / 1e9:g} s")
+        return 1
+    if spec.kind != "controller" and span is not None and span > 0 and span % (ratio * base):
+        # (a controller's last sample may hold past the stop time; an FMU cannot step past it)
+        out.add(where, f"{what} does not divide the run length {span / 1e9:g} s: its last step would end "
+                       f"past the stop time")
+    return ratio
+
+
+def _role_problems(spec: ParticipantSpec, participant, out: _Collector) -> None:
+    roles: list[tuple[str, Role]] = []
+    if spec.role is not None:
+        if spec.role not in ROLES:
+            hint = did_you_mean(spec.role, list(ROLES))
+            out.add(join(spec.path, "role"), f"unknown role '{spec.role}'{hint}; known: {', '.join(ROLES)}")
+        else:
+            roles.append((join(spec.path, "role"), ROLES[spec.role]))
+    if spec.requires_inputs or spec.requires_outputs:
+        roles.append((join(spec.path, "requires"), Role(
+            f"{spec.name}.requires", {n: "" for n in spec.requires_inputs},
+            {n: "" for n in spec.requires_outputs})))
+    what = spec.fmu.name if spec.fmu is not None else spec.controller or "source"
+    for path, role in roles:
+        for message in interface_problems(role, participant.inputs, participant.outputs):
+            out.add(path, f"participant '{spec.name}' ({what}) {message}")
+
+
+def _record_list(spec: RunSpec, participants: dict[str, Any], out: _Collector) -> list[str]:
+    if spec.record is None:
+        return [f"{n}.{v}" for n, p in participants.items() for v in p.outputs]
+    result = []
+    for i, item in enumerate(spec.record):
+        path = f"record[{i}]"
+        name, dot, variable = item.partition(".")
+        if dot and name not in participants and (name in spec.broken or any(p.name == name for p in spec.participants)):
+            continue  # that participant already has a problem of its own
+        if not dot or name not in participants:
+            out.add(path, f"'{item}' does not name a participant output (participant.variable)"
+                    if not dot else f"no participant named '{name}'")
+            continue
+        outputs = participants[name].outputs
+        if variable == "*":
+            result.extend(f"{name}.{v}" for v in outputs if f"{name}.{v}" not in result)
+        elif variable in outputs:
+            if item not in result:
+                result.append(item)
+        else:
+            hint = did_you_mean(variable, list(outputs))
+            out.add(path, f"participant '{name}' has no output '{variable}'{hint}")
+    return result
+
+
+def build_system(spec: RunSpec) -> System:
+    """Check everything and build the participants; ConfigError listing every problem."""
+    if any(p.kind == "ssp" for p in spec.participants):
+        from cosim.ssp import expand_ssp_participants
+
+        spec = expand_ssp_participants(spec)  # ssp: participants -> their FMUs and connections
+    out = _Collector(spec)
+    base, span = _time_grid(spec, out)  # None: the time grid has a problem (reported)
+    participants: dict[str, Any] = {}
+    decimation: dict[str, int] = {}
+    infos: dict[str, FMUInfo] = {}
+    for pspec in spec.participants:
+        if pspec.name in spec.broken:
+            continue
+        if pspec.kind == "fmu":
+            participant = _build_fmu(pspec, out, infos)
+        elif pspec.kind == "controller":
+            participant = _build_controller(pspec, out)
+        else:
+            participant = _build_source(pspec, out)
+        if participant is None:
+            continue
+        participants[pspec.name] = participant
+        decimation[pspec.name] = _decimation(pspec, participant, base, out, span)
+        _role_problems(pspec, participant, out)
+
+    declared = {p.name for p in spec.participants} | set(spec.broken)
+    connections = []
+    connection_paths = []
+    for cspec in spec.connections:
+        try:
+            source, target = Endpoint.parse(cspec.source), Endpoint.parse(cspec.target)
+        except ValueError:
+            continue  # reported by the schema
+        if any(end.participant not in participants and end.participant in declared for end in (source, target)):
+            continue  # that participant already has a problem of its own
+        connections.append(Connection(source, target, cspec.scale, cspec.offset, cspec.convert, cspec.explicit))
+        connection_paths.append(cspec.path)
+    resolved, problems = check_connections(participants, connections)
+    for problem in problems:
+        path = connection_paths[problem.index]
+        out.add(join(path, problem.field) if problem.field else path, problem.message)
+
+    recorded = _record_list(spec, participants, out)
+    if spec.metrics is not None and not out.problems:
+        from cosim.report.metrics import METRICS
+
+        missing = [s for s in METRICS[spec.metrics["kind"]].required(spec.metrics) if s not in recorded]
+        if missing:
+            out.add("metrics", f"metrics '{spec.metrics['kind']}' need recorded signals: {', '.join(missing)}")
+        after = spec.metrics.get("after")
+        if after is not None and (not isinstance(after, (int, float)) or isinstance(after, bool)
+                                  or (spec.time.stop is not None and after >= spec.time.stop)):
+            out.add("metrics.after", f"must be a time before time.stop = {spec.time.stop} s, got {after!r}")
+    if out.problems:
+        raise ConfigError(out.problems)
+    return System(spec, participants, resolved, decimation, recorded, infos)

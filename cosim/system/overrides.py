@@ -1,0 +1,67 @@
+"""Overrides of a run description: ``--set participant.parameter=value`` and suites' ``set:``.
+
+An override replaces an FMU's start value or a controller's parameter; on a source it replaces
+the named signal by a constant. The values are read as a run file reads them (YAML 1.2 scalars).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Any
+
+from cosim.description.run import ParticipantSpec, RunSpec, SignalSpec
+from cosim.documents.loader import parse_set_value
+from cosim.errors import ConfigError, Problem, did_you_mean
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``participant.param=value`` -> (participant, param, value); the value as a run file reads
+    it (:func:`cosim.documents.loader.parse_set_value`)."""
+    key, eq, raw = text.partition("=")
+    participant, dot, parameter = key.strip().partition(".")
+    if not eq or not dot or not participant or not parameter:
+        raise ValueError(f"--set '{text}': expected participant.parameter=value")
+    return participant, parameter, parse_set_value(raw, f"--set '{text}'")
+
+
+def _override_source(spec: ParticipantSpec, values: Mapping[str, Any], problems: list[Problem]) -> ParticipantSpec:
+    """A source with the named signals replaced by constants (``--set road.v_ref=15``)."""
+    signals = {s.name: s for s in spec.signals}
+    for name, value in values.items():
+        if name not in signals:
+            hint = did_you_mean(name, list(signals))
+            problems.append(Problem("--set", None, f"{spec.name}.{name}", f"source '{spec.name}' has no signal '{name}'{hint}"))
+        elif isinstance(value, bool) or not isinstance(value, (int, float)):
+            problems.append(Problem("--set", None, f"{spec.name}.{name}",
+                                    f"a source signal can be set to a constant number, not {value!r}"))
+        else:
+            old = signals[name]
+            signals[name] = SignalSpec(old.name, old.path, "constant", value=float(value), unit=old.unit,
+                                       description=old.description)
+    return replace(spec, signals=tuple(signals.values()))
+
+
+def apply_overrides(spec: RunSpec, overrides: Mapping[str, Mapping[str, Any]]) -> RunSpec:
+    """A copy of ``spec`` with parameters replaced; unknown participants are a ConfigError.
+
+    For an FMU or a controller the values replace parameters (and FMU start values); for a
+    source, a signal name set to a number replaces that signal by a constant.
+    """
+    names = [p.name for p in spec.participants]
+    problems = []
+    for name in overrides:
+        if name not in names:
+            hint = did_you_mean(name, names)
+            problems.append(Problem("--set", None, name, f"no participant named '{name}'{hint}"))
+    participants = []
+    for p in spec.participants:
+        if p.name not in overrides:
+            participants.append(p)
+        elif p.kind == "source":
+            participants.append(_override_source(p, overrides[p.name], problems))
+        else:
+            participants.append(replace(p, parameters={**p.parameters, **overrides[p.name]}))
+    if problems:
+        raise ConfigError(problems)
+    return replace(spec, participants=tuple(participants))
