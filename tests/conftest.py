@@ -6,26 +6,10 @@ a missing dependency is an installation bug of ``.ci/run`` and fails the test.
 
 from __future__ import annotations
 
-import importlib
-import os
 from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = ROOT / "scenarios"
-UNDER_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
-
-
-def require_module(name: str, reason: str = ""):
-    """Import and return module ``name``; skip the test if it is missing (fail under CI)."""
-    try:
-        return importlib.import_module(name)
-    except Exception as exc:  # ImportError, or OSError from a missing shared library
-        message = f"{name} is not importable ({exc}){': ' + reason if reason else ''}"
-        if UNDER_CI:
-            pytest.fail(f"CI=true but {message}", pytrace=False)
-        pytest.skip(message)
+from project import ROOT, SCENARIOS, TEST_FMU_SOURCES
 
 
 @pytest.fixture(scope="session")
@@ -40,12 +24,9 @@ def built_fmus() -> dict[str, Path]:
     return {result.path.stem: result.path for result in build_all()}
 
 
-TEST_FMU_SOURCES = Path(__file__).resolve().parent / "fmus"
-
-
 @pytest.fixture(scope="session")
 def test_fmus(tmp_path_factory) -> dict[str, Path]:
-    """FMUs that exist only for tests (``tests/fmus/<Name>/``), built on the project's C framework.
+    """FMUs that exist only for tests (``tests/fmus/sources/<Name>/``), built on the project's C framework.
 
     Keys as for :func:`built_fmus`: ``"Faulty"`` (FMI 2.0) and ``"Faulty-fmi3"``.
     """

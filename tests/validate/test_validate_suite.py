@@ -1,0 +1,214 @@
+"""Validation suites end to end: expansion, verdicts, JUnit, exit codes, Dask, crashes, resume."""
+
+import json
+import textwrap
+import xml.etree.ElementTree as ET
+
+import pandas as pd
+import pytest
+from project import require_module
+
+from cosim.cli import main
+from cosim.errors import ConfigError
+from cosim.validate import load_suite, run_suite
+
+
+def base_run(tmp_path, fmu, stop=20.0):
+    path = tmp_path / "base.yaml"
+    path.write_text(textwrap.dedent(f"""\
+        time: {{stop: {stop}, step: 0.1}}
+        participants:
+          plant: {{fmu: "{fmu}", role: longitudinal_plant, parameters: {{v0: 15.0}}}}
+          ctrl: {{controller: pi_speed}}
+          road:
+            source:
+              v_ref: {{profile: step, times: [0, 2], values: [15, 20], unit: m/s}}
+              theta: {{profile: constant, value: 0.0, unit: rad}}
+              s: {{profile: constant, value: 0.1, unit: "1"}}
+        connections:
+          - {{from: plant.v, to: ctrl.v}}
+          - {{from: road.v_ref, to: ctrl.v_ref}}
+          - {{from: road.theta, to: ctrl.theta}}
+          - {{from: ctrl.u, to: plant.u}}
+          - {{from: road.theta, to: plant.theta}}
+          - {{from: road.s, to: plant.s}}
+        record: [plant.v, road.v_ref, ctrl.u]
+        """))
+    return path
+
+
+def suite_file(tmp_path, matrix, criteria):
+    path = tmp_path / "suite.yaml"
+    path.write_text(f"name: t\nbase: base.yaml\nmatrix:\n{textwrap.indent(textwrap.dedent(matrix), '  ')}"
+                    f"criteria:\n{textwrap.indent(textwrap.dedent(criteria), '  ')}")
+    return path
+
+
+MATRIX = """\
+gain:
+  - {label: soft, set: {ctrl.kp: 0.6}}
+  - {label: firm, set: {ctrl.kp: 1.2}}
+mass: {parameter: plant.m, values: [1200, 1800]}
+"""
+CRITERIA = """\
+- {name: settles, expr: "settling_time(plant.v, target=20, band=0.5) < 12", after: 2.0}
+- {name: bounded, expr: "max(abs(ctrl.u)) <= 3.0"}
+"""
+
+
+def test_expansion_labels_ranges_and_seeded_samples(built_fmus, tmp_path):
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    path = suite_file(tmp_path, """\
+        - gain: [{label: a, set: {ctrl.kp: 0.4}}, {label: b}]
+          cd: {parameter: plant.Cd, range: {start: 0.25, stop: 0.35, num: 3}}
+        - mass: {parameter: plant.m, random: {low: 1200, high: 1800, samples: 4, seed: 7}}
+        """, CRITERIA)
+    suite = load_suite(path)
+    labels = [r.label for r in suite.runs]
+    assert len(labels) == 2 * 3 + 4  # the union of two cross products
+    assert labels[:3] == ["gain=a,cd=0.25", "gain=a,cd=0.3", "gain=a,cd=0.35"]
+    masses = [r.overrides["plant"]["m"] for r in suite.runs[6:]]
+    assert all(1200 <= m <= 1800 for m in masses) and len(set(masses)) == 4
+    again = load_suite(path)
+    assert [r.digest for r in again.runs] == [r.digest for r in suite.runs]  # reproducible
+    assert len({r.digest for r in suite.runs}) == len(suite.runs)  # every run has its own inputs
+
+
+def test_digest_follows_the_inputs(built_fmus, tmp_path):
+    base = base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    path = suite_file(tmp_path, MATRIX, CRITERIA)
+    before = [r.digest for r in load_suite(path).runs]
+    base.write_text(base.read_text().replace("v0: 15.0", "v0: 14.0"))
+    after = [r.digest for r in load_suite(path).runs]
+    assert not set(before) & set(after)
+
+
+def test_suite_problems_are_listed_before_any_run(built_fmus, tmp_path):
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    bad = suite_file(tmp_path, """\
+        gain: [{label: a, sett: {ctrl.kp: 0.4}}]
+        mass: {parameter: plant.m, value: [1]}
+        """, """\
+        - "max(plant.v) <"
+        - {expr: "max(plant.vv) < 1"}
+        """)
+    with pytest.raises(ConfigError) as info:
+        load_suite(bad)
+    found = [str(p) for p in info.value.problems]
+    assert any("matrix.gain[0].sett: unknown key 'sett' (did you mean 'set'?)" in p for p in found), found
+    assert any("matrix.mass.value: unknown key 'value'" in p for p in found), found
+    assert any("criteria[0].expr: expected number but found the end" in p for p in found), found
+    # Signals and variant parameters are checked against every run before anything executes.
+    ok = suite_file(tmp_path, "mass: {parameter: plant.mass, values: [1]}\n", "- \"max(plant.vv) < 1\"\n")
+    with pytest.raises(ConfigError) as info:
+        run_suite(ok, tmp_path / "out", workers=0)
+    found = [str(p) for p in info.value.problems]
+    assert any("run 'mass=1': participants.plant.parameters.mass" in p and "has no variable 'mass'" in p
+               for p in found), found
+    assert not (tmp_path / "out" / "junit.xml").exists()
+
+
+def test_one_deliberately_failing_criterion_exits_1_with_exactly_that_failure(built_fmus, tmp_path):
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    path = suite_file(tmp_path, MATRIX, CRITERIA + '- {name: impossible, expr: "final(plant.v) > 25"}\n')
+    assert main(["validate", str(path), "--out", str(tmp_path / "out"), "-q"]) == 1
+    root = ET.parse(tmp_path / "out" / "junit.xml").getroot()
+    cases = root.findall(".//testcase")
+    assert len(cases) == 4 * 3
+    failures = [(c.get("classname"), c.get("name")) for c in cases if c.find("failure") is not None]
+    assert len(failures) == 4 and {name for _, name in failures} == {"impossible"}
+    assert not [c for c in cases if c.find("error") is not None]
+    assert root.find("testsuite").get("failures") == "4"
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "**FAILED**" in summary and "impossible" in summary
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert html.count("<img") == 4  # one plot per failed run
+    # without the impossible criterion the same suite passes with exit code 0
+    assert main(["validate", str(suite_file(tmp_path, MATRIX, CRITERIA)), "--out", str(tmp_path / "ok"), "-q"]) == 0
+
+
+def test_local_and_dask_local_cluster_give_identical_verdicts_and_results(built_fmus, tmp_path):
+    require_module("dask.distributed", "runs suites on a Dask LocalCluster")
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    path = suite_file(tmp_path, MATRIX, CRITERIA)
+    local = run_suite(path, tmp_path / "local", workers=2)
+    dask = run_suite(path, tmp_path / "dask", workers=2, dask="local")
+    assert [v.as_dict() | {"wall_time": 0} for v in local.verdicts] == \
+           [v.as_dict() | {"wall_time": 0} for v in dask.verdicts]
+    for task in local.suite.runs:
+        a = pd.read_parquet(tmp_path / "local" / "runs" / task.digest / "results.parquet")
+        b = pd.read_parquet(tmp_path / "dask" / "runs" / task.digest / "results.parquet")
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+    workers = {json.loads((tmp_path / "dask" / "runs" / t.digest / "run.json").read_text())["worker"]
+               for t in dask.suite.runs}
+    assert all(":" in w for w in workers)
+
+
+def faulty_suite(tmp_path, fmu):
+    (tmp_path / "base.yaml").write_text(textwrap.dedent(f"""\
+        time: {{stop: 2.0, step: 0.1}}
+        participants:
+          src: {{source: {{u: {{profile: constant, value: 1.0, unit: "1"}}}}}}
+          plant: {{fmu: "{fmu}"}}
+        connections:
+          - {{from: src.u, to: plant.u}}
+        record: [plant.y]
+        """))
+    return suite_file(tmp_path, """\
+        fault:
+          - {label: healthy}
+          - {label: crash, set: {plant.abort_at: 1.0}}
+          - {label: error, set: {plant.fail_at: 1.0}}
+        """, '- "final(plant.y) > 1.5"\n')
+
+
+@pytest.mark.parametrize("engine", ["local", "dask"])
+def test_a_crashing_fmu_kills_only_its_own_run(test_fmus, tmp_path, engine):
+    if engine == "dask":
+        require_module("dask.distributed", "runs suites on a Dask LocalCluster")
+    path = faulty_suite(tmp_path, test_fmus["Faulty"])
+    result = run_suite(path, tmp_path / engine, workers=2, dask="local" if engine == "dask" else None)
+    verdicts = {v.run: v for v in result.verdicts}
+    assert verdicts["fault=healthy"].status == "pass"
+    assert verdicts["fault=crash"].status == "error"
+    assert "worker process died" in verdicts["fault=crash"].message
+    assert verdicts["fault=error"].status == "error"
+    assert "fmi2DoStep returned fmi2Error" in verdicts["fault=error"].message
+    errors = [c for c in ET.parse(tmp_path / engine / "junit.xml").getroot().iter("testcase") if c.find("error") is not None]
+    assert len(errors) == 2
+
+
+def test_resume_skips_runs_whose_results_exist(built_fmus, tmp_path):
+    base = base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    path = suite_file(tmp_path, MATRIX, CRITERIA)
+    first = run_suite(path, tmp_path / "out", workers=0)
+    assert (first.executed, first.reused) == (4, 0)
+    stamps = {t.digest: (tmp_path / "out" / "runs" / t.digest / "results.parquet").stat().st_mtime_ns
+              for t in first.suite.runs}
+    again = run_suite(path, tmp_path / "out", workers=0, resume=True)
+    assert (again.executed, again.reused) == (0, 4)
+    assert [v.as_dict() for v in again.verdicts] == [v.as_dict() for v in first.verdicts]
+    assert all((tmp_path / "out" / "runs" / d / "results.parquet").stat().st_mtime_ns == s for d, s in stamps.items())
+    # a changed input changes the hash of every run: nothing is reused
+    base.write_text(base.read_text().replace("v0: 15.0", "v0: 14.5"))
+    changed = run_suite(path, tmp_path / "out", workers=0, resume=True)
+    assert (changed.executed, changed.reused) == (4, 0)
+
+
+def test_suites_that_would_run_nothing_or_mis_swap_are_rejected(built_fmus, tmp_path):
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    with pytest.raises(ConfigError, match="an axis needs at least one variant"):
+        load_suite(suite_file(tmp_path, "gain: []\nmass: {parameter: plant.m, values: [1200]}\n", CRITERIA))
+    with pytest.raises(ConfigError, match="the matrix expands to no run"):
+        load_suite(_write(tmp_path / "empty.yaml", f"base: base.yaml\nmatrix: []\ncriteria:\n{textwrap.indent(CRITERIA, '  ')}"))
+    swap = suite_file(tmp_path, f"plant: [{{label: x, fmu: {{ctrl: {built_fmus['VehicleLongitudinal']}}}}}]\n", CRITERIA)
+    with pytest.raises(ConfigError, match="only an FMU participant can be swapped for another FMU; 'ctrl' is a controller"):
+        run_suite(swap, tmp_path / "out", workers=0)
+    late = suite_file(tmp_path, MATRIX, '- {expr: "max(plant.v) < 100", after: 50.0}\n')
+    with pytest.raises(ConfigError, match="after = 50.0 s is past the run's stop time 20.0 s"):
+        run_suite(late, tmp_path / "out", workers=0)
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path
