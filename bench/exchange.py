@@ -34,8 +34,8 @@ SIGNALS = ["plant.v", "mpc.u"]
 
 def cosim_yaml(algorithm: str):
     from cosim.runner import run_system
-    from cosim.system import build_system
     from cosim.scenario import load_run
+    from cosim.system import build_system
 
     def run():
         result = run_system(build_system(replace(load_run(YAML), algorithm=algorithm)))
@@ -74,8 +74,8 @@ def main() -> None:
 
     import numpy as np
 
-    from cosim.fmubuild import build_all
     from cosim.export.ssp import export_ssp
+    from cosim.fmubuild import build_all
 
     build_all()
     ssp = export_ssp(YAML, Path(tempfile.mkdtemp(prefix="bench-exchange-")) / "paper1.ssp").path

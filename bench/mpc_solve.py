@@ -22,7 +22,7 @@ The time is the wall time of ``controller.step`` (``time.perf_counter``), so it 
 linearisation, the prediction and cost matrices, the adaptive weights and the bookkeeping.
 
 Lateral MPC (paper 2, ``--controller lateral``; section "Lateral MPC" below): the controller
-of ``controllers/lateral_mpc.py`` in closed loop with a pure-Python bicycle (the BicycleLateral
+of ``controllers/lateral/mpc.py`` in closed loop with a pure-Python bicycle (the BicycleLateral
 FMU's equations, RK4, no stepper) on two scenarios, MathWorks' obstacle at 10 m/s (passenger car)
 and the small car's lane change at 3 m/s, for prediction horizons ``N`` with ``Nc = N / 2``:
 

@@ -78,8 +78,8 @@ def cosim_run(stepper, bicycle, steps, record=True):
     from cosim.master.algorithm import FixedStepAlgorithm
     from cosim.master.execution import Execution
     from cosim.observers import Recorder
-    from cosim.system import build_system
     from cosim.scenario import parse_run_text
+    from cosim.system import build_system
 
     text = textwrap.dedent(f"""\
         time: {{stop: {steps * H}, step: {H}}}

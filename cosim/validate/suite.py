@@ -43,11 +43,11 @@ from typing import Any
 
 import numpy as np
 
+from cosim.description.run import ConnectionSpec, RunSpec
 from cosim.documents.loader import LineDict, load_yaml
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem
 from cosim.participants.fmu_archive import sha256_of
-from cosim.description.run import ConnectionSpec, RunSpec
 from cosim.scenario.run_file import parse_run_text
 from cosim.validate.criteria import Criterion, CriterionError, parse_criterion
 
