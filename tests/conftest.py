@@ -21,7 +21,17 @@ def built_fmus() -> dict[str, Path]:
     """
     from cosim.fmubuild import build_all
 
-    return {result.path.stem: result.path for result in build_all()}
+    return {result.path.stem: result.path for result in build_all() if result.group == "plant"}
+
+
+@pytest.fixture(scope="session")
+def zoo_fmus() -> dict[str, Path]:
+    """The conformance zoo of ``fmus/zoo/`` (FMI features, not plants), keyed like
+    :func:`built_fmus`: ``"ZooTypes"`` (FMI 2.0), ``"ZooTypes-fmi3"``, ``"ZooArrays-fmi3"`` (FMI 3.0
+    only), ..."""
+    from cosim.fmubuild import build_all
+
+    return {result.path.stem: result.path for result in build_all() if result.group == "zoo"}
 
 
 @pytest.fixture(scope="session")

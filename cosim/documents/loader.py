@@ -74,9 +74,18 @@ def _construct_sequence(loader: _LineLoader, node: yaml.SequenceNode) -> LineLis
     return result
 
 
-# YAML 1.2 floats that YAML 1.1 (PyYAML) reads as strings: 1e-3, 2E5 (no dot).
+# YAML 1.2 (core schema) where PyYAML follows YAML 1.1:
+# * booleans are only true / false (True, TRUE, False, FALSE): yes, no, on, off, y, n are strings
+#   (an enumeration item "Off" stays "Off");
+_LineLoader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
+    for first, resolvers in _SafeBase.yaml_implicit_resolvers.items()}
 _LineLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"), list("-+0123456789"))
+    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
+# * floats that YAML 1.1 reads as strings: 1e-3, 2E5 (no dot), 1.5e3, 6.0e1 (no exponent sign).
+_LineLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
 _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 

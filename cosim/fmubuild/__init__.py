@@ -15,7 +15,8 @@ from cosim.fmubuild.build import (
     default_source_dir,
     fmu_path,
 )
-from cosim.fmubuild.definition import ModelDefinition, Variable, load_definition
+from cosim.fmubuild.definition import ModelDefinition, Variable
+from cosim.fmubuild.reader import load_definition
 
 __all__ = [
     "BuildResult",

@@ -29,12 +29,13 @@ from typing import Literal
 
 from cosim.errors import FMUBuildError
 from cosim.fmubuild.ccode import variables_c, variables_h
-from cosim.fmubuild.definition import ModelDefinition, load_definition
+from cosim.fmubuild.definition import ModelDefinition
 from cosim.fmubuild.modeldescription import (
     fmi2_model_description,
     fmi3_build_description,
     fmi3_model_description,
 )
+from cosim.fmubuild.reader import load_definition
 
 FMIVersion = Literal[2, 3]
 
@@ -61,6 +62,7 @@ class BuildResult:
     path: Path
     rebuilt: bool
     input_hash: str
+    group: Literal["plant", "zoo"] = "plant"  # zoo: the conformance FMUs of fmus/zoo/
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,10 @@ class _Target:
     sources: tuple[str, ...]      # C files to compile, relative to sources/
     path: Path
     input_hash: str
+    group: str = "plant"
+
+
+ZOO = "zoo"  # fmus/zoo/<Name>/: the conformance zoo (FMI features, not plants), built into build/zoo/
 
 
 def default_source_dir() -> Path:
@@ -84,8 +90,15 @@ def available_models(source_dir: Path | None = None) -> list[str]:
     return sorted(p.parent.name for p in source_dir.glob("*/model.yaml"))
 
 
-def fmu_path(build_dir: Path, name: str, fmi_version: FMIVersion) -> Path:
-    return Path(build_dir) / (f"{name}.fmu" if fmi_version == 2 else f"{name}-fmi3.fmu")
+def available_zoo(source_dir: Path | None = None) -> list[str]:
+    """Names of the conformance-zoo models in ``source_dir/zoo``."""
+    source_dir = Path(source_dir) if source_dir else default_source_dir()
+    return sorted(p.parent.name for p in (source_dir / ZOO).glob("*/model.yaml"))
+
+
+def fmu_path(build_dir: Path, name: str, fmi_version: FMIVersion, group: str = "plant") -> Path:
+    folder = Path(build_dir) / ZOO if group == "zoo" else Path(build_dir)
+    return folder / (f"{name}.fmu" if fmi_version == 2 else f"{name}-fmi3.fmu")
 
 
 def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2,
@@ -101,7 +114,9 @@ def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2
         ``fmus/``).
     build_dir : where the FMUs go (default: ``<source_dir>/build``).
 
-    Returns one :class:`BuildResult` per FMU, ordered by plant name, FMI 2.0 before 3.0. Raises
+    Returns one :class:`BuildResult` per FMU: the plants by name, then the conformance zoo of
+    ``source_dir/zoo/`` (built into ``build_dir/zoo/``), each FMI 2.0 before 3.0 (a model whose
+    definition says ``fmi_versions: [3]`` has only the FMI 3.0 FMU). Raises
     :class:`~cosim.errors.FMUBuildError` for an unknown plant, an invalid definition, a missing
     compiler or a compile error (with the compiler's output).
     """
@@ -111,15 +126,22 @@ def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2
     build_dir = Path(build_dir) if build_dir else source_dir / "build"
     if not isinstance(jobs, int) or jobs < 1:
         raise FMUBuildError(f"jobs must be an integer >= 1, not {jobs!r}")
-    available = available_models(source_dir)
+    plants, zoo = available_models(source_dir), available_zoo(source_dir)
+    available = plants + zoo
     selected = available if names is None else list(dict.fromkeys(names))
     unknown = [n for n in selected if n not in available]
     if unknown:
         raise FMUBuildError(f"unknown plant(s) {', '.join(unknown)}: {source_dir} has {', '.join(available)}")
     compiler = find_compiler()
-    targets = [_target(load_definition(source_dir / name / "model.yaml"), version, source_dir, build_dir, compiler)
-               for name in selected for version in (2, 3)]
-    build_dir.mkdir(parents=True, exist_ok=True)
+    targets = []
+    for name in selected:
+        group = "zoo" if name in zoo and name not in plants else "plant"
+        model_dir = source_dir / ZOO / name if group == "zoo" else source_dir / name
+        definition = load_definition(model_dir / "model.yaml")
+        targets += [_target(definition, version, source_dir, model_dir, build_dir, compiler, group)
+                    for version in definition.fmi_versions]
+    for folder in {t.path.parent for t in targets}:
+        folder.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         return list(pool.map(lambda t: _build(t, compiler, force), targets))
 
@@ -155,10 +177,9 @@ def _platform(fmi_version: FMIVersion) -> tuple[str, str]:
     return folder, fmpy.sharedLibraryExtension
 
 
-def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, build_dir: Path,
-            compiler: tuple[str, str]) -> _Target:
+def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, model_dir: Path, build_dir: Path,
+            compiler: tuple[str, str], group: str) -> _Target:
     framework = source_dir / "framework"
-    model_dir = source_dir / d.name
     sources = (f"fmi{fmi_version}Functions.c", "fmu_core.c", "variables.c", "model.c")
     files: dict[str, bytes] = {}
     for name in (f"fmi{fmi_version}Functions.c", "fmu_core.c", *FRAMEWORK_HEADERS):
@@ -166,8 +187,8 @@ def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, build
     files["sources/model.c"] = _read(model_dir / "model.c")
     for name in FMI_HEADERS[fmi_version]:
         files[f"sources/{name}"] = _read(_fmi_header_dir() / name)
-    files["sources/variables.h"] = variables_h(d).encode()
-    files["sources/variables.c"] = variables_c(d).encode()
+    files["sources/variables.h"] = variables_h(d, fmi_version).encode()
+    files["sources/variables.c"] = variables_c(d, fmi_version).encode()
     if fmi_version == 2:
         files["modelDescription.xml"] = fmi2_model_description(d, list(sources)).encode()
     else:
@@ -180,7 +201,8 @@ def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, build
         digest.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
     for generator in sorted(Path(__file__).parent.glob("*.py")):
         digest.update(generator.name.encode() + b"\0" + hashlib.sha256(generator.read_bytes()).digest())
-    return _Target(d, fmi_version, files, sources, fmu_path(build_dir, d.name, fmi_version), digest.hexdigest())
+    return _Target(d, fmi_version, files, sources, fmu_path(build_dir, d.name, fmi_version, group),
+                   digest.hexdigest(), group)
 
 
 def _read(path: Path) -> bytes:
@@ -197,7 +219,7 @@ def _hash_file(path: Path) -> Path:
 def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
     stamp = _hash_file(t.path)
     if not force and t.path.is_file() and stamp.is_file() and stamp.read_text().strip() == t.input_hash:
-        return BuildResult(t.definition.name, t.fmi_version, t.path, False, t.input_hash)
+        return BuildResult(t.definition.name, t.fmi_version, t.path, False, t.input_hash, t.group)
     folder, extension = _platform(t.fmi_version)
     binary = f"binaries/{folder}/{t.definition.name}{extension}"
     with tempfile.TemporaryDirectory(prefix=f"cosim-fmu-{t.definition.name}-") as tmp:
@@ -212,7 +234,7 @@ def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
         stamp.unlink(missing_ok=True)
         os.replace(partial, t.path)
     stamp.write_text(t.input_hash + "\n")
-    return BuildResult(t.definition.name, t.fmi_version, t.path, True, t.input_hash)
+    return BuildResult(t.definition.name, t.fmi_version, t.path, True, t.input_hash, t.group)
 
 
 def _compile(t: _Target, cc: str, stage: Path, output: Path) -> None:

@@ -52,10 +52,6 @@ def _attrs(**kwargs) -> dict[str, str]:
     return out
 
 
-def _ordered(d: ModelDefinition) -> list[Variable]:
-    return sorted(d.variables, key=lambda v: v.vr)
-
-
 def _units(parent: ET.Element, d: ModelDefinition, fmi_version: int) -> None:
     used = sorted({v.unit for v in d.variables if v.unit})
     if not used:
@@ -71,10 +67,10 @@ def _units(parent: ET.Element, d: ModelDefinition, fmi_version: int) -> None:
 
 def _types(parent: ET.Element, d: ModelDefinition, fmi_version: int) -> None:
     types = {}
-    for v in d.variables:
+    for v in d.variables_for(fmi_version):
         if v.quantity:
             types.setdefault(v.quantity, v)
-    if not types:
+    if not types and not d.enumerations:
         return
     defs = ET.SubElement(parent, "TypeDefinitions")
     for quantity in sorted(types):
@@ -84,6 +80,13 @@ def _types(parent: ET.Element, d: ModelDefinition, fmi_version: int) -> None:
             ET.SubElement(ET.SubElement(defs, "SimpleType", name=quantity), "Real", attrs)
         else:
             ET.SubElement(defs, "Float64Type", {"name": quantity, **attrs})
+    for enumeration in d.enumerations:
+        if fmi_version == 2:
+            element = ET.SubElement(ET.SubElement(defs, "SimpleType", name=enumeration.name), "Enumeration")
+        else:
+            element = ET.SubElement(defs, "EnumerationType", name=enumeration.name)
+        for item in enumeration.items:
+            ET.SubElement(element, "Item", _attrs(name=item.name, value=item.value, description=item.description or None))
 
 
 def _header(root: ET.Element, d: ModelDefinition, fmi_version: int) -> None:
@@ -93,12 +96,35 @@ def _header(root: ET.Element, d: ModelDefinition, fmi_version: int) -> None:
     for name, description in LOG_CATEGORIES:
         ET.SubElement(cats, "Category", name=name, description=description)
     e = d.default_experiment
-    ET.SubElement(root, "DefaultExperiment", _attrs(startTime=e.start_time, stopTime=e.stop_time, stepSize=e.step_size))
+    ET.SubElement(root, "DefaultExperiment", _attrs(startTime=e.start_time, stopTime=e.stop_time,
+                                                    tolerance=e.tolerance, stepSize=e.step_size))
+
+
+def _start_text(v: Variable) -> str | None:
+    """The ``start`` attribute: numbers as they round-trip, booleans as true/false, arrays
+    space-separated (FMI 3.0)."""
+    def one(x):
+        if isinstance(x, bool):
+            return "true" if x else "false"
+        return number(x)
+    if v.start is None or v.info.kind in ("string", "binary"):
+        return None
+    if isinstance(v.start, tuple):
+        return " ".join(one(x) for x in v.start)
+    return one(v.start)
 
 
 def _value_attrs(v: Variable, derivative: str | None) -> dict[str, str]:
-    return _attrs(declaredType=v.quantity, start=v.start, unit=v.unit, displayUnit=v.display_unit,
-                  min=v.min, max=v.max, derivative=derivative)
+    if v.info.kind == "float":
+        return {**_attrs(declaredType=v.quantity), **({"start": _start_text(v)} if v.start is not None else {}),
+                **_attrs(unit=v.unit, displayUnit=v.display_unit, min=v.min, max=v.max, derivative=derivative)}
+    attrs = _attrs(declaredType=v.declared_type)
+    if v.start is not None and v.info.kind not in ("string", "binary"):
+        attrs["start"] = _start_text(v)
+    if v.info.kind in ("integer", "enumeration"):
+        attrs.update(_attrs(min=int(v.min) if v.min is not None else None,
+                            max=int(v.max) if v.max is not None else None))
+    return attrs
 
 
 def _initial_attr(v: Variable) -> str | None:
@@ -112,18 +138,20 @@ def _tostring(root: ET.Element) -> str:
 
 def fmi2_model_description(d: ModelDefinition, sources: list[str]) -> str:
     """The FMI 2.0 modelDescription.xml; ``sources`` are the C files listed in <SourceFiles>."""
-    variables = _ordered(d)
+    variables = sorted(d.variables_for(2), key=lambda v: v.vr)
     index = {v.name: i + 1 for i, v in enumerate(variables)}  # FMI 2.0 refers to variables by index
     root = ET.Element("fmiModelDescription", _attrs(
         fmiVersion="2.0", modelName=d.name, guid=d.instantiation_token, description=d.description,
-        generationTool=GENERATION_TOOL, variableNamingConvention="structured", numberOfEventIndicators=0))
+        generationTool=GENERATION_TOOL, variableNamingConvention="structured",
+        numberOfEventIndicators=len(d.event_indicators)))
     common = dict(modelIdentifier=d.name, canNotUseMemoryManagementFunctions=True,
                   canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     interfaces = []
     if d.model_exchange:
         interfaces.append(ET.SubElement(root, "ModelExchange", _attrs(**common, completedIntegratorStepNotNeeded=True)))
-    interfaces.append(ET.SubElement(root, "CoSimulation", _attrs(
-        **common, canHandleVariableCommunicationStepSize=True)))
+    if d.co_simulation:
+        interfaces.append(ET.SubElement(root, "CoSimulation", _attrs(
+            **common, canHandleVariableCommunicationStepSize=True)))
     for interface in interfaces:
         files = ET.SubElement(interface, "SourceFiles")
         for name in sources:
@@ -135,21 +163,27 @@ def fmi2_model_description(d: ModelDefinition, sources: list[str]) -> str:
             name=v.name, valueReference=v.vr, description=v.description or None, causality=v.causality,
             variability=v.variability, initial=_initial_attr(v)))
         derivative = str(index[v.derivative_of]) if v.derivative_of else None
-        ET.SubElement(sv, v.type, _value_attrs(v, derivative) if v.type == "Real" else
-                      _attrs(start=v.start, min=v.min, max=v.max))
+        attrs = _value_attrs(v, derivative)
+        if v.info.kind == "string" and v.start is not None:
+            attrs["start"] = v.start
+        ET.SubElement(sv, v.info.fmi2, attrs)
 
     def unknowns(parent: ET.Element, items: list[Variable], deps) -> None:
         for v in sorted(items, key=lambda x: index[x.name]):
             listed = " ".join(str(i) for i in sorted(index[n] for n in deps(v)))
             ET.SubElement(parent, "Unknown", index=str(index[v.name]), dependencies=listed)
 
+    listed = set(index)
     ms = ET.SubElement(root, "ModelStructure")
-    if d.outputs:
-        unknowns(ET.SubElement(ms, "Outputs"), list(d.outputs), lambda v: v.depends or ())
+    outputs = [v for v in d.outputs if v.name in listed]
+    if outputs:
+        unknowns(ET.SubElement(ms, "Outputs"), outputs, lambda v: v.depends or ())
     if d.derivatives:
         unknowns(ET.SubElement(ms, "Derivatives"), list(d.derivatives), lambda v: v.depends or ())
-    if d.initial_unknowns:
-        unknowns(ET.SubElement(ms, "InitialUnknowns"), list(d.initial_unknowns), d.initial_dependencies)
+    initial = [v for v in d.initial_unknowns if v.name in listed]
+    if initial:
+        unknowns(ET.SubElement(ms, "InitialUnknowns"), initial,
+                 lambda v: [n for n in d.initial_dependencies(v) if n in listed])
     return _tostring(root)
 
 
@@ -162,17 +196,27 @@ def fmi3_model_description(d: ModelDefinition) -> str:
     common = dict(modelIdentifier=d.name, canGetAndSetFMUState=True, canSerializeFMUState=True)
     if d.model_exchange:
         ET.SubElement(root, "ModelExchange", _attrs(**common))
-    ET.SubElement(root, "CoSimulation", _attrs(**common, canHandleVariableCommunicationStepSize=True,
-                                               hasEventMode=False))
+    if d.co_simulation:
+        ET.SubElement(root, "CoSimulation", _attrs(**common, canHandleVariableCommunicationStepSize=True,
+                                                   hasEventMode=False))
     _header(root, d, 3)
     mv = ET.SubElement(root, "ModelVariables")
-    for v in _ordered(d):
-        element = "Float64" if v.type == "Real" else "Int32"
+    for v in sorted(d.variables_for(3), key=lambda v: v.vr):
         attrs = _attrs(name=v.name, valueReference=v.vr, description=v.description or None,
                        causality=v.causality, variability=v.variability, initial=_initial_attr(v))
         derivative = str(vr[v.derivative_of]) if v.derivative_of else None
-        attrs.update(_value_attrs(v, derivative) if v.type == "Real" else _attrs(start=v.start, min=v.min, max=v.max))
-        ET.SubElement(mv, element, attrs)
+        attrs.update(_value_attrs(v, derivative))
+        if v.info.kind in ("string", "binary"):
+            attrs["maxSize"] = str(v.capacity) if v.info.kind == "binary" else None
+            attrs = {k: a for k, a in attrs.items() if a is not None}
+        element = ET.SubElement(mv, v.type, attrs)
+        if v.info.kind == "string" and v.start is not None:
+            ET.SubElement(element, "Start", value=v.start)
+        if v.info.kind == "binary" and v.start is not None:
+            ET.SubElement(element, "Start", value=bytes(v.start).hex())
+        for extent in v.dimensions:
+            ET.SubElement(element, "Dimension", {"start": str(extent)} if isinstance(extent, int) else
+                          {"valueReference": str(vr[extent])})
 
     def unknowns(tag: str, items, deps) -> None:
         for v in sorted(items, key=lambda x: x.vr):
@@ -183,6 +227,8 @@ def fmi3_model_description(d: ModelDefinition) -> str:
     unknowns("Output", d.outputs, lambda v: v.depends or ())
     unknowns("ContinuousStateDerivative", d.derivatives, lambda v: v.depends or ())
     unknowns("InitialUnknown", d.initial_unknowns, d.initial_dependencies)
+    for name in d.event_indicators:
+        ET.SubElement(ms, "EventIndicator", valueReference=str(vr[name]))
     return _tostring(root)
 
 

@@ -85,11 +85,9 @@ void fmi2FreeInstance(fmi2Component c) { fmu_free(INST); }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    (void)toleranceDefined;
-    (void)tolerance;
     CHECK(fmi2SetupExperiment, MASK_fmi2SetupExperiment)
-    return (fmi2Status)fmu_setup_experiment(INST, "fmi2SetupExperiment", startTime, stopTimeDefined != fmi2False,
-                                            stopTime);
+    return (fmi2Status)fmu_setup_experiment(INST, "fmi2SetupExperiment", toleranceDefined != fmi2False, tolerance,
+                                            startTime, stopTimeDefined != fmi2False, stopTime);
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
@@ -113,49 +111,46 @@ fmi2Status fmi2Reset(fmi2Component c) {
 }
 
 /* ---- Values ---------------------------------------------------------------------------------- */
+/* FMI 2.0 variables are scalars: (size_t)-1 tells the core "one value per value reference". */
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     CHECK(fmi2GetReal, MASK_GET)
-    return (fmi2Status)fmu_get_real(INST, "fmi2GetReal", vr, nvr, value);
+    return (fmi2Status)fmu_get_values(INST, "fmi2GetReal", VT_FLOAT64, vr, nvr, value, (size_t)-1);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
     CHECK(fmi2GetInteger, MASK_GET)
-    return (fmi2Status)fmu_get_integer(INST, "fmi2GetInteger", vr, nvr, value);
+    return (fmi2Status)fmu_get_values(INST, "fmi2GetInteger", VT_INT32, vr, nvr, value, (size_t)-1);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    (void)value;
     CHECK(fmi2GetBoolean, MASK_GET)
-    return (fmi2Status)fmu_no_variables_of_type(INST, "fmi2GetBoolean", "Boolean", vr, nvr);
+    return (fmi2Status)fmu_get_values(INST, "fmi2GetBoolean", VT_BOOLEAN, vr, nvr, value, (size_t)-1);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    (void)value;
     CHECK(fmi2GetString, MASK_GET)
-    return (fmi2Status)fmu_no_variables_of_type(INST, "fmi2GetString", "String", vr, nvr);
+    return (fmi2Status)fmu_get_strings(INST, "fmi2GetString", vr, nvr, value, (size_t)-1);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     CHECK(fmi2SetReal, MASK_fmi2SetReal)
-    return (fmi2Status)fmu_set_real(INST, "fmi2SetReal", vr, nvr, value);
+    return (fmi2Status)fmu_set_values(INST, "fmi2SetReal", VT_FLOAT64, vr, nvr, value, (size_t)-1);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
     CHECK(fmi2SetInteger, MASK_SET_DISCRETE)
-    return (fmi2Status)fmu_set_integer(INST, "fmi2SetInteger", vr, nvr, value);
+    return (fmi2Status)fmu_set_values(INST, "fmi2SetInteger", VT_INT32, vr, nvr, value, (size_t)-1);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    (void)value;
     CHECK(fmi2SetBoolean, MASK_SET_DISCRETE)
-    return (fmi2Status)fmu_no_variables_of_type(INST, "fmi2SetBoolean", "Boolean", vr, nvr);
+    return (fmi2Status)fmu_set_values(INST, "fmi2SetBoolean", VT_BOOLEAN, vr, nvr, value, (size_t)-1);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    (void)value;
     CHECK(fmi2SetString, MASK_SET_DISCRETE)
-    return (fmi2Status)fmu_no_variables_of_type(INST, "fmi2SetString", "String", vr, nvr);
+    return (fmi2Status)fmu_set_strings(INST, "fmi2SetString", vr, nvr, value, (size_t)-1);
 }
 
 /* ---- FMU state ------------------------------------------------------------------------------- */
@@ -212,14 +207,15 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
     CHECK(fmi2NewDiscreteStates, MASK_fmi2NewDiscreteStates)
     CHECK_INTERFACE(fmi2NewDiscreteStates, FMU_MODEL_EXCHANGE)
+    EventInfo event;
     if (!eventInfo) return (fmi2Status)fmu_error(INST, "fmi2NewDiscreteStates: eventInfo is NULL");
-    /* The continuous plants have no events: nothing to update, no time events. */
-    eventInfo->newDiscreteStatesNeeded = fmi2False;
-    eventInfo->terminateSimulation = fmi2False;
+    if (fmu_update_discrete_states(INST, "fmi2NewDiscreteStates", &event) != FMU_OK) return fmi2Error;
+    eventInfo->newDiscreteStatesNeeded = fmi2False; /* one update per event (model.h) */
+    eventInfo->terminateSimulation = event.terminate ? fmi2True : fmi2False;
     eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
-    eventInfo->valuesOfContinuousStatesChanged = fmi2False;
-    eventInfo->nextEventTimeDefined = fmi2False;
-    eventInfo->nextEventTime = 0.0;
+    eventInfo->valuesOfContinuousStatesChanged = event.states_changed ? fmi2True : fmi2False;
+    eventInfo->nextEventTimeDefined = event.next_time_defined ? fmi2True : fmi2False;
+    eventInfo->nextEventTime = event.next_time_defined ? event.next_time : 0.0;
     return fmi2OK;
 }
 
@@ -307,7 +303,7 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     CHECK(fmi2GetStatus, MASK_STATUS)
     if (s != fmi2DoStepStatus || !value) return fmi2Discard;
-    *value = fmi2OK; /* the last doStep completed */
+    *value = fmu_terminate_requested(INST) ? fmi2Discard : fmi2OK; /* doStep is synchronous */
     return fmi2OK;
 }
 
@@ -327,7 +323,7 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     CHECK(fmi2GetBooleanStatus, MASK_STATUS)
     if (s != fmi2Terminated || !value) return fmi2Discard;
-    *value = fmi2False; /* the plants never ask to terminate */
+    *value = fmu_terminate_requested(INST) ? fmi2True : fmi2False; /* after doStep returned Discard */
     return fmi2OK;
 }
 

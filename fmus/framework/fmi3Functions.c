@@ -14,9 +14,9 @@
 #define MASK_fmi3Terminate                (ST_EVENT | ST_CONTINUOUS_TIME | ST_STEP)
 #define MASK_fmi3Reset                    ST_ANY
 #define MASK_GET                          (ST_INITIALIZATION | ST_EVENT | ST_CONTINUOUS_TIME | ST_STEP | ST_TERMINATED | ST_ERROR)
-#define MASK_SET_FLOAT                    (ST_INSTANTIATED | ST_INITIALIZATION | ST_EVENT | ST_CONTINUOUS_TIME | ST_STEP)
-#define MASK_SET_DISCRETE                 (ST_INSTANTIATED | ST_INITIALIZATION | ST_EVENT | ST_STEP)
-#define MASK_FMU_STATE                    ST_ANY
+#define MASK_SET_FLOAT                    (ST_CONFIGURATION | ST_INSTANTIATED | ST_INITIALIZATION | ST_EVENT | ST_CONTINUOUS_TIME | ST_STEP)
+#define MASK_SET_DISCRETE                 (ST_CONFIGURATION | ST_INSTANTIATED | ST_INITIALIZATION | ST_EVENT | ST_STEP)
+#define MASK_FMU_STATE                    (ST_ANY & ~ST_CONFIGURATION)
 #define MASK_fmi3UpdateDiscreteStates     ST_EVENT
 #define MASK_fmi3EnterContinuousTimeMode  ST_EVENT
 #define MASK_fmi3CompletedIntegratorStep  ST_CONTINUOUS_TIME
@@ -25,6 +25,9 @@
 #define MASK_ME_EVAL                      (ST_INITIALIZATION | ST_EVENT | ST_CONTINUOUS_TIME | ST_TERMINATED | ST_ERROR)
 #define MASK_fmi3EnterStepMode            (ST_INITIALIZATION | ST_EVENT)
 #define MASK_fmi3DoStep                   ST_STEP
+/* Configuration Mode is entered from Instantiated only (Reconfiguration Mode is not supported). */
+#define MASK_fmi3EnterConfigurationMode   ST_INSTANTIATED
+#define MASK_fmi3ExitConfigurationMode    ST_CONFIGURATION
 
 typedef struct {
     FmuInstance core; /* first member: an Fmi3Instance * is an FmuInstance * */
@@ -38,11 +41,6 @@ typedef struct {
 #define CHECK_INTERFACE(fn, kind) \
     if (INST->interface != (kind)) return (fmi3Status)fmu_error(INST, #fn " is not available in a %s instance", \
         INST->interface == FMU_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation");
-/* All our variables are scalars: nValues must equal nValueReferences. */
-#define CHECK_NVALUES(fn) \
-    if (nValues != nValueReferences) return (fmi3Status)fmu_error(INST, #fn ": wrong number of values: " \
-        "expected nValues = %lu (one per value reference) but got %lu", \
-        (unsigned long)nValueReferences, (unsigned long)nValues);
 
 static void logger3(const FmuInstance *inst, FmuStatus status, const char *category, const char *message) {
     const Fmi3Instance *i3 = (const Fmi3Instance *)(const void *)inst;
@@ -120,11 +118,9 @@ void fmi3FreeInstance(fmi3Instance instance) { fmu_free(INST); }
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
-    (void)toleranceDefined;
-    (void)tolerance;
     CHECK(fmi3EnterInitializationMode, MASK_fmi3EnterInitializationMode)
-    if (fmu_setup_experiment(INST, "fmi3EnterInitializationMode", startTime, stopTimeDefined != fmi3False,
-                             stopTime) != FMU_OK) {
+    if (fmu_setup_experiment(INST, "fmi3EnterInitializationMode", toleranceDefined != fmi3False, tolerance,
+                             startTime, stopTimeDefined != fmi3False, stopTime) != FMU_OK) {
         return fmi3Error;
     }
     return (fmi3Status)fmu_enter_initialization(INST, "fmi3EnterInitializationMode");
@@ -153,114 +149,71 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 }
 
 /* ---- Values ---------------------------------------------------------------------------------- */
+/* Every getter and setter passes nValues on: the core checks that it equals the total size of the
+ * variables (arrays contribute all their elements). */
 
-fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                          fmi3Float64 values[], size_t nValues) {
-    CHECK(fmi3GetFloat64, MASK_GET)
-    CHECK_NVALUES(fmi3GetFloat64)
-    return (fmi3Status)fmu_get_real(INST, "fmi3GetFloat64", valueReferences, nValueReferences, values);
-}
-
-fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                          const fmi3Float64 values[], size_t nValues) {
-    CHECK(fmi3SetFloat64, MASK_SET_FLOAT)
-    CHECK_NVALUES(fmi3SetFloat64)
-    return (fmi3Status)fmu_set_real(INST, "fmi3SetFloat64", valueReferences, nValueReferences, values);
-}
-
-fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                        fmi3Int32 values[], size_t nValues) {
-    size_t i;
-    CHECK(fmi3GetInt32, MASK_GET)
-    CHECK_NVALUES(fmi3GetInt32)
-    if (nValueReferences > 0 && (!valueReferences || !values)) return (fmi3Status)fmu_error(INST, "fmi3GetInt32: NULL array");
-    for (i = 0; i < nValueReferences; i++) {
-        int value;
-        if (fmu_get_integer(INST, "fmi3GetInt32", &valueReferences[i], 1, &value) != FMU_OK) return fmi3Error;
-        values[i] = (fmi3Int32)value;
-    }
-    return fmi3OK;
-}
-
-fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
-                        const fmi3Int32 values[], size_t nValues) {
-    size_t i;
-    CHECK(fmi3SetInt32, MASK_SET_DISCRETE)
-    CHECK_NVALUES(fmi3SetInt32)
-    if (nValueReferences > 0 && (!valueReferences || !values)) return (fmi3Status)fmu_error(INST, "fmi3SetInt32: NULL array");
-    for (i = 0; i < nValueReferences; i++) {
-        int value = (int)values[i];
-        if (fmu_set_integer(INST, "fmi3SetInt32", &valueReferences[i], 1, &value) != FMU_OK) return fmi3Error;
-    }
-    return fmi3OK;
-}
-
-/* Types that no variable of the plants has: any value reference is an error (unknown or of
- * another type), an empty request is fine. */
-#define NO_VARIABLES_GET(T, CT)                                                                         \
-    fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],           \
-                          size_t nValueReferences, CT values[], size_t nValues) {                      \
-        (void)values;                                                                                  \
-        CHECK(fmi3Get##T, MASK_GET)                                                                    \
-        CHECK_NVALUES(fmi3Get##T)                                                                      \
-        return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3Get" #T, #T, valueReferences, nValueReferences); \
-    }
-#define NO_VARIABLES_SET(T, CT, MASK)                                                                   \
-    fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],           \
-                          size_t nValueReferences, const CT values[], size_t nValues) {                \
-        (void)values;                                                                                  \
-        CHECK(fmi3Set##T, MASK)                                                                        \
-        CHECK_NVALUES(fmi3Set##T)                                                                      \
-        return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3Set" #T, #T, valueReferences, nValueReferences); \
+#define GET_SET(T, CT, VT, SET_MASK)                                                                     \
+    fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],            \
+                          size_t nValueReferences, CT values[], size_t nValues) {                       \
+        CHECK(fmi3Get##T, MASK_GET)                                                                     \
+        return (fmi3Status)fmu_get_values(INST, "fmi3Get" #T, VT, valueReferences, nValueReferences,   \
+                                          values, nValues);                                             \
+    }                                                                                                   \
+    fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],            \
+                          size_t nValueReferences, const CT values[], size_t nValues) {                 \
+        CHECK(fmi3Set##T, SET_MASK)                                                                     \
+        return (fmi3Status)fmu_set_values(INST, "fmi3Set" #T, VT, valueReferences, nValueReferences,   \
+                                          values, nValues);                                             \
     }
 
-NO_VARIABLES_GET(Float32, fmi3Float32)
-NO_VARIABLES_GET(Int8, fmi3Int8)
-NO_VARIABLES_GET(UInt8, fmi3UInt8)
-NO_VARIABLES_GET(Int16, fmi3Int16)
-NO_VARIABLES_GET(UInt16, fmi3UInt16)
-NO_VARIABLES_GET(UInt32, fmi3UInt32)
-NO_VARIABLES_GET(Int64, fmi3Int64)
-NO_VARIABLES_GET(UInt64, fmi3UInt64)
-NO_VARIABLES_GET(Boolean, fmi3Boolean)
-NO_VARIABLES_GET(String, fmi3String)
-NO_VARIABLES_SET(Float32, fmi3Float32, MASK_SET_FLOAT)
-NO_VARIABLES_SET(Int8, fmi3Int8, MASK_SET_DISCRETE)
-NO_VARIABLES_SET(UInt8, fmi3UInt8, MASK_SET_DISCRETE)
-NO_VARIABLES_SET(Int16, fmi3Int16, MASK_SET_DISCRETE)
-NO_VARIABLES_SET(UInt16, fmi3UInt16, MASK_SET_DISCRETE)
-NO_VARIABLES_SET(UInt32, fmi3UInt32, MASK_SET_DISCRETE)
-NO_VARIABLES_SET(Int64, fmi3Int64, MASK_SET_DISCRETE)
-NO_VARIABLES_SET(UInt64, fmi3UInt64, MASK_SET_DISCRETE)
-NO_VARIABLES_SET(Boolean, fmi3Boolean, MASK_SET_DISCRETE)
-NO_VARIABLES_SET(String, fmi3String, MASK_SET_DISCRETE)
+GET_SET(Float64, fmi3Float64, VT_FLOAT64, MASK_SET_FLOAT)
+GET_SET(Float32, fmi3Float32, VT_FLOAT32, MASK_SET_FLOAT)
+GET_SET(Int8, fmi3Int8, VT_INT8, MASK_SET_DISCRETE)
+GET_SET(UInt8, fmi3UInt8, VT_UINT8, MASK_SET_DISCRETE)
+GET_SET(Int16, fmi3Int16, VT_INT16, MASK_SET_DISCRETE)
+GET_SET(UInt16, fmi3UInt16, VT_UINT16, MASK_SET_DISCRETE)
+GET_SET(Int32, fmi3Int32, VT_INT32, MASK_SET_DISCRETE)
+GET_SET(UInt32, fmi3UInt32, VT_UINT32, MASK_SET_DISCRETE)
+GET_SET(Int64, fmi3Int64, VT_INT64, MASK_SET_DISCRETE)
+GET_SET(UInt64, fmi3UInt64, VT_UINT64, MASK_SET_DISCRETE)
+GET_SET(Boolean, fmi3Boolean, VT_BOOLEAN, MASK_SET_DISCRETE)
+
+fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         fmi3String values[], size_t nValues) {
+    CHECK(fmi3GetString, MASK_GET)
+    return (fmi3Status)fmu_get_strings(INST, "fmi3GetString", valueReferences, nValueReferences, values, nValues);
+}
+
+fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                         const fmi3String values[], size_t nValues) {
+    CHECK(fmi3SetString, MASK_SET_DISCRETE)
+    return (fmi3Status)fmu_set_strings(INST, "fmi3SetString", valueReferences, nValueReferences, values, nValues);
+}
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                          size_t valueSizes[], fmi3Binary values[], size_t nValues) {
-    (void)valueSizes; (void)values;
     CHECK(fmi3GetBinary, MASK_GET)
-    CHECK_NVALUES(fmi3GetBinary)
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3GetBinary", "Binary", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_get_binaries(INST, "fmi3GetBinary", valueReferences, nValueReferences, valueSizes,
+                                        values, nValues);
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                          const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
-    (void)valueSizes; (void)values;
     CHECK(fmi3SetBinary, MASK_SET_DISCRETE)
-    CHECK_NVALUES(fmi3SetBinary)
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3SetBinary", "Binary", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_set_binaries(INST, "fmi3SetBinary", valueReferences, nValueReferences, valueSizes,
+                                        values, nValues);
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                         fmi3Clock values[]) {
     (void)values;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3GetClock", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3GetClock", valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                         const fmi3Clock values[]) {
     (void)values;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3SetClock", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3SetClock", valueReferences, nValueReferences);
 }
 
 /* ---- Dependencies, FMU state, derivatives, configuration, clocks ----------------------------- */
@@ -333,61 +286,63 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
 }
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
-    return (fmi3Status)fmu_not_supported(INST, "fmi3EnterConfigurationMode", "it has no structural parameters");
+    CHECK(fmi3EnterConfigurationMode, MASK_fmi3EnterConfigurationMode)
+    return (fmi3Status)fmu_enter_configuration(INST, "fmi3EnterConfigurationMode");
 }
 
 fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
-    return (fmi3Status)fmu_not_supported(INST, "fmi3ExitConfigurationMode", "it has no structural parameters");
+    CHECK(fmi3ExitConfigurationMode, MASK_fmi3ExitConfigurationMode)
+    return (fmi3Status)fmu_exit_configuration(INST, "fmi3ExitConfigurationMode");
 }
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                   size_t nValueReferences, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
     (void)intervals; (void)qualifiers;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3GetIntervalDecimal", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3GetIntervalDecimal", valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                    size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
                                    fmi3IntervalQualifier qualifiers[]) {
     (void)counters; (void)resolutions; (void)qualifiers;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3GetIntervalFraction", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3GetIntervalFraction", valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                size_t nValueReferences, fmi3Float64 shifts[]) {
     (void)shifts;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3GetShiftDecimal", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3GetShiftDecimal", valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                 size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
     (void)counters; (void)resolutions;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3GetShiftFraction", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3GetShiftFraction", valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                   size_t nValueReferences, const fmi3Float64 intervals[]) {
     (void)intervals;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3SetIntervalDecimal", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3SetIntervalDecimal", valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                    size_t nValueReferences, const fmi3UInt64 counters[],
                                    const fmi3UInt64 resolutions[]) {
     (void)counters; (void)resolutions;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3SetIntervalFraction", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3SetIntervalFraction", valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                size_t nValueReferences, const fmi3Float64 shifts[]) {
     (void)shifts;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3SetShiftDecimal", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3SetShiftDecimal", valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                 size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
     (void)counters; (void)resolutions;
-    return (fmi3Status)fmu_no_variables_of_type(INST, "fmi3SetShiftFraction", "Clock", valueReferences, nValueReferences);
+    return (fmi3Status)fmu_no_clocks(INST, "fmi3SetShiftFraction", valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
@@ -398,14 +353,16 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
+    EventInfo event;
     CHECK(fmi3UpdateDiscreteStates, MASK_fmi3UpdateDiscreteStates)
-    /* The continuous plants have no events: nothing to update, no time events. */
-    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
-    if (terminateSimulation) *terminateSimulation = fmi3False;
+    CHECK_INTERFACE(fmi3UpdateDiscreteStates, FMU_MODEL_EXCHANGE)
+    if (fmu_update_discrete_states(INST, "fmi3UpdateDiscreteStates", &event) != FMU_OK) return fmi3Error;
+    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False; /* one update per event (model.h) */
+    if (terminateSimulation) *terminateSimulation = event.terminate ? fmi3True : fmi3False;
     if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
-    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = fmi3False;
-    if (nextEventTimeDefined) *nextEventTimeDefined = fmi3False;
-    if (nextEventTime) *nextEventTime = 0.0;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = event.states_changed ? fmi3True : fmi3False;
+    if (nextEventTimeDefined) *nextEventTimeDefined = event.next_time_defined ? fmi3True : fmi3False;
+    if (nextEventTime) *nextEventTime = event.next_time_defined ? event.next_time : 0.0;
     return fmi3OK;
 }
 
@@ -470,7 +427,7 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
     CHECK(fmi3GetNumberOfEventIndicators, ST_ANY)
     if (!nEventIndicators) return (fmi3Status)fmu_error(INST, "fmi3GetNumberOfEventIndicators: NULL argument");
-    *nEventIndicators = 0;
+    *nEventIndicators = MODEL_NZ;
     return fmi3OK;
 }
 
@@ -506,10 +463,11 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     }
     status = fmu_do_step(INST, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = fmi3False;
-    *terminateSimulation = fmi3False;
+    *terminateSimulation = fmu_terminate_requested(INST) ? fmi3True : fmi3False;
     *earlyReturn = fmi3False;
     *lastSuccessfulTime = INST->d.time;
-    return (fmi3Status)status;
+    /* FMI 3.0 reports a request to terminate with terminateSimulation = true and status OK */
+    return status == FMU_DISCARD && fmu_terminate_requested(INST) ? fmi3OK : (fmi3Status)status;
 }
 
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime) {

@@ -8,13 +8,15 @@
  *
  * variables.h (generated) defines the struct ModelVariables with one field per variable (named
  * like the variable, "der(v)" becomes der_v), the value references VR_<field>, and the capability
- * macros MODEL_NX (number of continuous states), MODEL_HAS_STEP_UPDATE, MODEL_HAS_VALIDATE and
- * MODEL_HAS_CHECK.
+ * macros MODEL_NX (number of continuous states), MODEL_NZ (number of event indicators: Real variables
+ * listed in model.yaml's event_indicators, whose values the framework reads after model_outputs),
+ * MODEL_HAS_STEP_UPDATE, MODEL_HAS_EVENT_UPDATE, MODEL_HAS_VALIDATE and MODEL_HAS_CHECK.
  * Start values and parameter defaults are set by the generated model_set_start_values(); bounds
  * declared in model.yaml (min, max, greater_than) are checked by the framework.
  *
  * The framework owns everything else: the FMI 2.0 / 3.0 call sequence, logging, value access,
- * FMU state get/set/serialisation, reset, the RK4 integrator used by doStep, Model Exchange.
+ * FMU state get/set/serialisation, reset, the integrator used by doStep (fixed-step RK4 or adaptive
+ * Dormand-Prince 5(4)) with event location, Model Exchange.
  * Hooks never log, allocate or jump: they compute.
  */
 #ifndef MODEL_H
@@ -43,6 +45,18 @@ void model_derivatives(ModelVariables *m, double time);
 /* Required for discrete (Co-Simulation only) models. Advance the discrete states over one
  * communication step [time, time + h] with the inputs held at their current values. */
 void model_step(ModelVariables *m, double time, double h);
+#endif
+
+#if MODEL_HAS_EVENT_UPDATE
+/* Optional (model.yaml: event_update_hook: true). Called at every event: after initialization (the
+ * initial event), at a time event (time reached event->next_time of the previous call), at a state
+ * event (an event indicator changed sign; the states are those at the crossing) and, in Model
+ * Exchange, whenever the importer enters Event Mode. Update discrete states, re-initialise
+ * continuous states (then set event->states_changed), schedule the next time event
+ * (event->next_time_defined, event->next_time) or ask to end the simulation (event->terminate).
+ * The framework clears *event before the call and calls it once per event (the event iteration of
+ * Model Exchange ends after one update: newDiscreteStatesNeeded is always false). */
+void model_event_update(ModelVariables *m, double time, EventInfo *event);
 #endif
 
 #if MODEL_HAS_VALIDATE

@@ -31,10 +31,10 @@ def test_second_build_is_incremental(built_fmus):
     before = {p: p.stat().st_mtime_ns for p in built_fmus.values()}
     results = build_all()
     assert all(isinstance(r, BuildResult) and not r.rebuilt for r in results)
-    assert {r.path: r.path.stat().st_mtime_ns for r in results} == before
-    assert [(r.name, r.fmi_version) for r in results] == [
-        (p, v) for p in sorted(PLANTS) for v in (2, 3)
-    ]
+    assert {r.path: r.path.stat().st_mtime_ns for r in results if r.group == "plant"} == before
+    plants = [(r.name, r.fmi_version) for r in results if r.group == "plant"]
+    assert plants == [(p, v) for p in sorted(PLANTS) for v in (2, 3)]
+    assert [r.group for r in results] == sorted(r.group for r in results)  # plants first, then the zoo
 
 
 @pytest.fixture

@@ -82,11 +82,11 @@ def test_model_description_agrees_with_the_definition(built_fmus, stem):
     by_name = {v.name: v for v in md.modelVariables}
     for v in d.variables:
         x = by_name[v.name]
-        expected_type = {"Real": "Float64" if fmi3 else "Real", "Integer": "Int32" if fmi3 else "Integer"}[v.type]
+        expected_type = v.type if fmi3 else v.info.fmi2  # the definition names FMI 3.0 types
         assert (x.valueReference, x.causality, x.variability, x.type) == (v.vr, v.causality, v.variability, expected_type), v.name
         assert x.initial == (v.initial if v.causality != "input" else "exact") or (v.initial is None and x.initial is None), v.name
         assert x.description == (v.description or None), v.name
-        start = None if x.start is None else (int(x.start) if v.type == "Integer" else float(x.start))
+        start = None if x.start is None else (int(x.start) if v.info.kind == "integer" else float(x.start))
         assert start == v.start, v.name
         unit = x.unit if x.unit is not None else (x.declaredType.unit if x.declaredType else None)
         assert unit == v.unit and x.displayUnit == v.display_unit, v.name
@@ -138,7 +138,7 @@ def test_generated_c_header_and_table_agree_with_the_definition(built_fmus, stem
     assert vrs == {v.c_name: v.vr for v in d.variables}
     assert f'#define INSTANTIATION_TOKEN "{d.instantiation_token}"' in header
     assert f"#define MODEL_NX {len(d.states)}" in header
-    fields = re.findall(r"^    (?:double|int) (\w+);", header, re.M)
+    fields = re.findall(r"^    (?:double|int|int32_t) (\w+);", header, re.M)
     assert fields == [v.c_name for v in d.variables if v.causality != "independent"]
     starts = {m[1]: float(m[2]) for m in re.finditer(r"m->(\w+) = ([-+0-9.eE]+);", table)}
     assert starts == {v.c_name: float(v.start) for v in d.variables if v.start is not None}

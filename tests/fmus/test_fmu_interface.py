@@ -257,7 +257,7 @@ def test_wrong_number_of_values_fmi3(built_fmus):
         values = (ctypes.c_double * 2)()
         with pytest.raises(FMICallException):
             plant.fmu.fmi3GetFloat64(plant.fmu.component, vrs, 2, values, 1)
-        assert "fmi3GetFloat64: wrong number of values: expected nValues = 2 (one per value reference) but got 1" in plant.text()
+        assert "fmi3GetFloat64: wrong number of values: expected nValues = 2 (the sizes of the 2 variables) but got 1" in plant.text()
 
 
 @pytest.mark.parametrize("stem", CONTINUOUS_FMUS)
