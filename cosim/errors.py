@@ -74,6 +74,38 @@ class FMICallError(CosimError):
         super().__init__(f"participant '{participant}': {function} returned {status}{at}{more}")
 
 
+class ValueRangeError(CosimError):
+    """A value does not fit the FMI type of the variable it is set to (an Int64 output of 300
+    driving an Int8 input), or an FMU wrote more values than it was given room for.
+
+    Attributes: ``participant``, ``variable``, ``value`` and ``time`` [s], if known.
+    """
+
+    def __init__(self, participant: str, variable: str, value, message: str, time: float | None = None):
+        self.participant = participant
+        self.variable = variable
+        self.value = value
+        self.time = time
+        at = "" if time is None else f" at t = {time:g} s"
+        super().__init__(f"participant '{participant}': {variable}{at}: {message}")
+
+
+class TerminationRequested(Exception):
+    """A participant asked to end the simulation (FMI 2.0 fmi2Discard with fmi2Terminated, FMI 3.0
+    terminateSimulation). Not an error: the run ends at ``time`` [s] with status "terminated".
+
+    Attributes: ``participant``, ``function`` (the FMI call that reported it) and ``time``: the
+    FMU's last successful time.
+    """
+
+    def __init__(self, participant: str, function: str, time: float):
+        self.participant = participant
+        self.function = function
+        self.time = time
+        super().__init__(f"participant '{participant}' asked to terminate the simulation at t = {time:g} s "
+                         f"({function})")
+
+
 class ConnectionCheckError(CosimError):
     """A connection between participants is invalid (causality, type, unit, multiple drivers)."""
 

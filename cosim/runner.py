@@ -106,6 +106,7 @@ def _metadata_of(system: System, algorithm: FixedStepAlgorithm, overrides: dict)
         "metrics_kind": (spec.metrics or {}).get("kind"),
         "units": {signal: system.participants[signal.partition(".")[0]].outputs[signal.partition(".")[2]].unit
                   for signal in system.recorded},
+        "types": signal_types(system),
         "fmus": {name: {"path": str(info.path), "sha256": info.sha256, "fmi_version": info.fmi_version,
                         "token": info.token, "model_name": info.model_name,
                         "generation_tool": info.generation_tool}
@@ -172,16 +173,17 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
     sinks = []
     metadata = _metadata_of(system, algorithm, overrides or {})
     columns = ["time", *system.recorded]
-    recorder = Recorder(algorithm, system.recorded, sinks, chunk_rows=chunk_rows)
+    types = signal_types(system)
+    recorder = Recorder(algorithm, system.recorded, sinks, chunk_rows=chunk_rows, types=types)
     execution = Execution(algorithm, spec.time.start, spec.time.stop, [recorder])  # checks the time grid
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         for stale in ("results.csv", "results.parquet", "metrics.json"):
             (out / stale).unlink(missing_ok=True)
         if "csv" in formats:
-            sinks.append(CsvSink(out / "results.csv", columns))
+            sinks.append(CsvSink(out / "results.csv", columns, types))
         if "parquet" in formats:
-            sinks.append(ParquetSink(out / "results.parquet", columns))
+            sinks.append(ParquetSink(out / "results.parquet", columns, types))
         _write_json(out / "run.json", metadata)
     recorder.sinks = sinks
     bar = _Progress(execution.total_steps, spec.name, progress)
@@ -220,6 +222,15 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
         if out is not None:
             _write_json(out / "metrics.json", metrics)
     return RunResult(frame, metadata, out, error, metrics)
+
+
+def signal_types(system: System) -> dict[str, str]:
+    """The FMI type of every recorded signal (``Float64`` for controllers and sources)."""
+    types = {}
+    for signal in system.recorded:
+        participant, _, variable = signal.partition(".")
+        types[signal] = system.participants[participant].outputs[variable].fmi_type
+    return types
 
 
 def _recorded_by_participant(signals: list[str]) -> dict[str, list[str]]:

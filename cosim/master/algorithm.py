@@ -29,13 +29,18 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from cosim.errors import AlgebraicLoopError, NonFiniteOutputError, StepSizeError
+from cosim.errors import (
+    AlgebraicLoopError,
+    NonFiniteOutputError,
+    StepSizeError,
+    TerminationRequested,
+)
 from cosim.master.connections import Connection
 from cosim.master.participant import Participant
 
@@ -47,7 +52,7 @@ log = logging.getLogger("cosim.master.algorithm")
 
 @dataclass(frozen=True)
 class Transfer:
-    """Copy ``target.inputs[ti] = scale * source.outputs[si] + offset``."""
+    """Copy ``target.inputs[ti] = scale * source.outputs[si] + offset`` (Real to Real)."""
 
     source: int
     source_index: int
@@ -55,6 +60,38 @@ class Transfer:
     target_index: int
     scale: float
     offset: float
+
+
+@dataclass(frozen=True)
+class ValueTransfer:
+    """Copy a value that is not Real to Real (or between the lanes): ``target[ti] = cast(source[si])``.
+
+    ``source_lane`` / ``target_lane`` are ``"real"`` or ``"value"`` (:class:`Buffers`); ``cast``
+    converts between kinds (``convert:`` real / integer / boolean of the connection), then
+    ``scale`` and ``offset`` apply when the target is Real.
+    """
+
+    source: int
+    source_lane: str
+    source_index: int
+    target: int
+    target_lane: str
+    target_index: int
+    cast: Callable[[object], object] | None
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+def _round_half_away(x: float) -> int:
+    return int(math.floor(abs(x) + 0.5)) * (1 if x >= 0 else -1)
+
+
+CASTS: dict[str | None, Callable[[object], object] | None] = {
+    None: None,
+    "real": float,
+    "integer": lambda x: _round_half_away(x) if isinstance(x, float) else int(x),
+    "boolean": lambda x: bool(x != 0),
+}
 
 
 def _feeds_through(participant: Participant, output: str, driven_inputs: set[str]) -> bool:
@@ -153,6 +190,7 @@ class FixedStepAlgorithm:
         self._expose(recorded or {})
         self.order = self._order()
         self._warned: set[tuple[str, str]] = set()
+        self.termination: TerminationRequested | None = None
 
     # -- plan -----------------------------------------------------------------------------------
 
@@ -195,20 +233,27 @@ class FixedStepAlgorithm:
         self._immediate = {label for targets in edges.values() for _, label in targets}
         return _topological_order(self.names, edges)
 
-    def _transfers(self, immediate: bool) -> list[Transfer]:
+    def _transfers(self, immediate: bool) -> tuple[list[Transfer], list[ValueTransfer]]:
+        """The Real-to-Real transfers (fast) and all others, of the immediate or snapshot kind."""
         index = {n: i for i, n in enumerate(self.names)}
-        result = []
+        reals, values = [], []
         for c in self.connections:
             label = f"{c.source} -> {c.target}"
             if (label in self._immediate) != immediate:
                 continue
-            result.append(Transfer(
-                index[c.source.participant],
-                self.exposed_outputs[c.source.participant].index(c.source.variable),
-                index[c.target.participant],
-                self.exposed_inputs[c.target.participant].index(c.target.variable),
-                c.scale, c.offset))
-        return result
+            source = self.participants[c.source.participant].buffers
+            target = self.participants[c.target.participant].buffers
+            s_lane, s_index = source.output_slot(c.source.variable)
+            t_lane, t_index = target.input_slot(c.target.variable)
+            cast = getattr(c, "cast", None)
+            if s_lane == t_lane == "real" and cast is None:
+                reals.append(Transfer(index[c.source.participant], s_index, index[c.target.participant], t_index,
+                                      c.scale, c.offset))
+            else:
+                values.append(ValueTransfer(index[c.source.participant], s_lane, s_index,
+                                            index[c.target.participant], t_lane, t_index, CASTS[cast],
+                                            c.scale, c.offset))
+        return reals, values
 
     # -- run ------------------------------------------------------------------------------------
 
@@ -221,23 +266,29 @@ class FixedStepAlgorithm:
         # its outputs at t_k + n T_s in the step from t_k; they become visible only when that
         # time is reached (after macro step k + n - 1), as in libcosim. A sampled controller's
         # outputs hold from t_k on (zero-order hold) and are visible at once.
+        self._input_values = [p.buffers.input_values for p in plist]
         self._outputs = []
+        self._values = []
         self._pending = []
         for i, p in enumerate(plist):
             factor = self.decimation[self.names[i]]
             if factor > 1 and not getattr(p, "outputs_computed_in_step", False):
-                published = p.buffers.outputs.copy()
-                self._pending.append((i, p.buffers.outputs, published, factor))
-                self._outputs.append(published)
+                published = (p.buffers.outputs.copy(), list(p.buffers.output_values))
+                self._pending.append((i, (p.buffers.outputs, p.buffers.output_values), published, factor))
+                self._outputs.append(published[0])
+                self._values.append(published[1])
             else:
                 self._outputs.append(p.buffers.outputs)
+                self._values.append(p.buffers.output_values)
         self._snapshot = self._transfers(immediate=False)
         immediate = self._transfers(immediate=True)
         index = {n: i for i, n in enumerate(self.names)}
-        self._after = {i: [t for t in immediate if t.source == i] for i in range(len(plist))}
+        self._after = {i: ([t for t in immediate[0] if t.source == i], [t for t in immediate[1] if t.source == i])
+                       for i in range(len(plist))}
+        self._after = {i: plan for i, plan in self._after.items() if plan[0] or plan[1]}
         self._steps = [(index[n], self.participants[n], self.decimation[n]) for n in self.order]
         self._checked = [not getattr(p, "outputs_always_finite", False) for p in plist]
-        all_transfers = self._snapshot + immediate
+        all_transfers = (self._snapshot[0] + immediate[0], self._snapshot[1] + immediate[1])
         for participant in (self.participants[n] for n in self.order):
             participant.setup(start_time, stop_time)
         for _ in range(max(1, len(plist))):
@@ -255,17 +306,36 @@ class FixedStepAlgorithm:
         self._apply(all_transfers)
 
     def published(self, name: str) -> np.ndarray:
-        """The output values of participant ``name`` as consumers and observers see them now."""
+        """The Real output values of participant ``name`` as consumers and observers see them now."""
         return self._outputs[self.names.index(name)]
 
-    def _publish_all(self) -> None:
-        for _, computed, published, _ in self._pending:
-            published[:] = computed
+    def published_values(self, name: str) -> list:
+        """The other output values (integers, booleans, strings, ...) of participant ``name``."""
+        return self._values[self.names.index(name)]
 
-    def _apply(self, transfers: Sequence[Transfer]) -> None:
+    def _publish_all(self) -> None:
+        for _, (real, values), published, _ in self._pending:
+            published[0][:] = real
+            published[1][:] = values
+
+    def _apply(self, plan: tuple[Sequence[Transfer], Sequence[ValueTransfer]]) -> None:
+        reals, others = plan
         inputs, outputs = self._inputs, self._outputs
-        for t in transfers:
+        for t in reals:
             inputs[t.target][t.target_index] = t.scale * outputs[t.source][t.source_index] + t.offset
+        if others:
+            self._apply_values(others)
+
+    def _apply_values(self, transfers: Sequence[ValueTransfer]) -> None:
+        lanes_out = {"real": self._outputs, "value": self._values}
+        lanes_in = {"real": self._inputs, "value": self._input_values}
+        for t in transfers:
+            value = lanes_out[t.source_lane][t.source][t.source_index]
+            if t.cast is not None:
+                value = t.cast(value)
+            if t.target_lane == "real":
+                value = t.scale * value + t.offset
+            lanes_in[t.target_lane][t.target][t.target_index] = value
 
     def _check_finite(self, i: int, time: float) -> None:
         # Fast path: the sum of finite floats is finite unless it overflows, which the exact
@@ -274,7 +344,7 @@ class FixedStepAlgorithm:
         values = participant.buffers.outputs
         if math.isfinite(sum(values.tolist())) or np.isfinite(values).all():
             return
-        for name, value in zip(participant.buffers.output_names, values.tolist()):
+        for name, value in zip(participant.buffers.real_output_names, values.tolist()):
             if math.isfinite(value):
                 continue
             if self.nan_policy == "fail":
@@ -284,22 +354,31 @@ class FixedStepAlgorithm:
                 log.warning("participant '%s': output '%s' is %s at t = %g s", participant.name, name, value, time)
 
     def do_step(self, step_index: int, t: float) -> None:
-        """Macro step ``step_index``: from ``t = t_k`` to ``t_k + T_s``."""
+        """Macro step ``step_index``: from ``t = t_k`` to ``t_k + T_s``.
+
+        A participant that asks to end the simulation (:class:`TerminationRequested`) ends the run
+        after this macro step: the others still take their step, then ``termination`` holds the
+        request (the first one, if several ask) and :class:`Execution` stops.
+        """
         self._apply(self._snapshot)
         inputs, after, checked, h = self._inputs, self._after, self._checked, self.base_step
         for i, participant, factor in self._steps:
             if step_index % factor:
                 continue
             participant.set_inputs(inputs[i])
-            participant.do_step(t, h * factor)
+            try:
+                participant.do_step(t, h * factor)
+            except TerminationRequested as request:
+                self.termination = self.termination or request
             participant.get_outputs()
             if checked[i]:
                 self._check_finite(i, t + h * factor)
-            if after[i]:
+            if i in after:
                 self._apply(after[i])
-        for _, computed, published, factor in self._pending:
+        for _, (real, values), published, factor in self._pending:
             if (step_index + 1) % factor == 0:  # the time its last step computed is reached
-                published[:] = computed
+                published[0][:] = real
+                published[1][:] = values
 
     def terminate(self, failed: bool = False) -> None:
         """Terminate every participant (all of them, even if one fails); re-raise the first error.

@@ -1,9 +1,20 @@
 """Connections: one output drives one or more inputs, checked once before the run.
 
 A connection ``from: plant.v`` -> ``to: mpc.v`` is valid when both ends exist, the source is an
-output and the target an input, their types match, their units agree (or the connection declares
+output and the target an input, their types agree, their units agree (or the connection declares
 a conversion) and no input is driven twice. :func:`check_connections` lists every violation at
 once as :class:`ConnectionProblem` records, so the run-file validator can attach file and line.
+
+Types agree when both ends have the same kind and the target can hold every value of the source:
+Float32 and Float64 connect either way; an integer connects to an integer type whose range
+contains the source's (Int8 -> Int32, UInt32 -> Int64, not Int64 -> Int8); an Enumeration to an
+Enumeration of the same declared type (or either undeclared); Boolean, String and Binary to
+their own type. Any other pair needs a declared conversion: ``convert: real`` (an integer,
+Boolean or Enumeration as a number), ``convert: integer`` (a Real rounded to the nearest
+integer, halves away from zero; an integer or Enumeration into another integer type; false /
+true as 0 / 1) or ``convert: boolean`` (a number as ``value != 0``). Integer values are checked
+against the target's range whenever they are set, so a declared narrowing that overflows stops
+the run with a :class:`~cosim.errors.ValueRangeError`. Clock variables cannot be connected.
 
 Unit conversion: ``target = scale * source + offset``. A connection may give ``scale``/``offset``
 explicitly, or ``convert: auto`` to take them from the table of known linear conversions below
@@ -14,10 +25,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from cosim.errors import did_you_mean
-from cosim.master.participant import Participant
+from cosim.master.participant import Participant, Variable
+from cosim.master.values import FMI_TYPES
 
 # (from unit, to unit) -> scale; the reverse direction is derived.
 _KNOWN_SCALES = {
@@ -75,8 +87,9 @@ class Connection:
     target: Endpoint
     scale: float = 1.0
     offset: float = 0.0
-    convert: str | None = None
+    convert: str | None = None  # auto (units) | real | integer | boolean (kinds)
     explicit: bool = False  # scale/offset were declared (even as 1 and 0): units are not compared
+    cast: str | None = None  # resolved kind conversion: None | real | integer | boolean
 
 
 @dataclass(frozen=True)
@@ -107,6 +120,50 @@ def _endpoint_problem(participants: Mapping[str, Participant], end: Endpoint, wa
     return f"participant '{end.participant}' has no {want} '{end.variable}'{hint}"
 
 
+_CASTS = {  # convert: -> (source kinds it accepts, target kinds it gives)
+    "real": ({"Real", "Integer", "Boolean", "Enumeration"}, {"Real"}),
+    "integer": ({"Real", "Integer", "Boolean", "Enumeration"}, {"Integer", "Enumeration"}),
+    "boolean": ({"Real", "Integer", "Boolean", "Enumeration"}, {"Boolean"}),
+}
+
+
+def _range(variable: Variable) -> tuple[int, int] | None:
+    t = FMI_TYPES.get(variable.fmi_type)
+    return (t.low, t.high) if t is not None and t.low is not None else None
+
+
+def type_problem(connection: Connection, source: Variable, target: Variable) -> tuple[str | None, str | None]:
+    """(the cast the connection needs, a problem message or None) for ``source`` -> ``target``."""
+    pair = f"{connection.source} is {source.fmi_type} but {connection.target} is {target.fmi_type}"
+    if "Clock" in (source.type, target.type):
+        return None, f"{pair}: Clock variables cannot be connected (cosim does not support clocks)"
+    if connection.convert in _CASTS:
+        sources, targets = _CASTS[connection.convert]
+        if source.type not in sources or target.type not in targets:
+            return None, (f"convert: {connection.convert} cannot connect them: {pair} (it takes "
+                          f"{', '.join(sorted(sources))} to {' or '.join(sorted(targets))})")
+        return connection.convert, None
+    if connection.convert == "auto" and "Real" not in (source.type, target.type) or (
+            connection.convert == "auto" and source.type != target.type):
+        return None, f"convert: auto converts the units of Real values; {pair}"
+    if source.type != target.type:
+        hint = {"Real": "real", "Integer": "integer", "Enumeration": "integer", "Boolean": "boolean"}.get(target.type)
+        more = f"; declare 'convert: {hint}' to convert" if hint and source.type in _CASTS[hint][0] else ""
+        return None, f"type mismatch: {connection.source} is {source.type} but {connection.target} is {target.type}{more}"
+    if source.type in ("Integer",) and source.fmi_type != target.fmi_type:
+        src, tgt = _range(source), _range(target)
+        if src and tgt and not (tgt[0] <= src[0] and src[1] <= tgt[1]):
+            return None, (f"{pair}: not every {source.fmi_type} value fits {target.fmi_type}; declare "
+                          f"'convert: integer' to connect them with a range check of every value")
+    if source.type == "Enumeration" and source.declared_type and target.declared_type \
+            and source.declared_type != target.declared_type:
+        return None, (f"{pair} of different enumeration types ({source.declared_type}, {target.declared_type}); "
+                      f"declare 'convert: integer' to connect their values")
+    if source.type != "Real" and (connection.explicit or connection.scale != 1.0 or connection.offset != 0.0):
+        return None, f"scale and offset apply to Real values; {connection.source} is {source.fmi_type}"
+    return None, None
+
+
 def resolve_conversion(connection: Connection, from_unit: str, to_unit: str) -> tuple[Connection, str | None]:
     """The connection with its scale set, and a problem message if the units disagree."""
     explicit = connection.explicit or connection.scale != 1.0 or connection.offset != 0.0
@@ -117,6 +174,8 @@ def resolve_conversion(connection: Connection, from_unit: str, to_unit: str) -> 
         if scale is None:
             return connection, f"no known conversion from [{from_unit}] to [{to_unit}]; give scale/offset"
         return Connection(connection.source, connection.target, scale, 0.0, "auto"), None
+    if connection.convert in _CASTS:
+        return connection, None
     if explicit or not from_unit or not to_unit:
         return connection, None
     if normalise_unit(from_unit) == normalise_unit(to_unit):
@@ -152,11 +211,12 @@ def check_connections(participants: Mapping[str, Participant],
             continue
         source = participants[connection.source.participant].outputs[connection.source.variable]
         target = participants[connection.target.participant].inputs[connection.target.variable]
-        if source.type != target.type:
-            problems.append(ConnectionProblem(index, "", (
-                f"type mismatch: {connection.source} is {source.type} but {connection.target} is {target.type}")))
-        fixed, message = resolve_conversion(connection, source.unit, target.unit)
+        cast, message = type_problem(connection, source, target)
         if message:
             problems.append(ConnectionProblem(index, "", message))
-        resolved.append(fixed)
+        fixed, message = resolve_conversion(connection, source.unit, target.unit) if source.type == "Real" \
+            and target.type == "Real" else (connection, None)
+        if message:
+            problems.append(ConnectionProblem(index, "", message))
+        resolved.append(replace(fixed, cast=cast))
     return resolved, problems

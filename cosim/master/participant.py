@@ -11,8 +11,9 @@ this protocol, in this call order (after libcosim's ``slave``):
 3. ``setup(start_time, stop_time)`` instantiates, applies parameters and start values and enters
    initialisation mode.
 4. ``set_inputs(values)`` / ``get_outputs()`` exchange values, in initialisation mode and between
-   steps. Values are float64 arrays ordered as in ``expose``; integers and booleans travel as
-   exact floats.
+   steps, through the participant's :class:`Buffers`: Real values in float64 arrays, every other
+   type (integers of any width, booleans, strings, binaries, enumerations) as exact Python
+   values in lists, each in ``expose`` order.
 5. ``start()`` leaves initialisation mode.
 6. ``do_step(t, h)`` advances from communication point ``t`` by ``h`` seconds.
 7. ``terminate()`` ends the run and frees resources; it is safe to call after a failure and
@@ -21,7 +22,7 @@ this protocol, in this call order (after libcosim's ``slave``):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal, Protocol, runtime_checkable
 
@@ -29,7 +30,7 @@ import numpy as np
 
 Causality = Literal["input", "output", "parameter", "calculatedParameter", "local", "independent",
                     "structuralParameter"]
-VariableType = Literal["Real", "Integer", "Boolean", "String", "Enumeration"]
+VariableType = Literal["Real", "Integer", "Boolean", "String", "Enumeration", "Binary", "Clock"]
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,9 @@ class Variable:
 
     ``depends_on`` lists, for an output, the inputs it depends on directly (at the same time
     instant); ``None`` means unknown, which the algorithm treats as "depends on all inputs".
-    ``unit`` is ``""`` when the participant declares none.
+    ``unit`` is ``""`` when the participant declares none. ``type`` is the kind of value
+    (``Real`` for Float64 and Float32, ``Integer`` for every integer width); ``fmi_type`` the
+    exact FMI type (:mod:`cosim.master.values`), which sets the value range.
     """
 
     name: str
@@ -46,9 +49,17 @@ class Variable:
     type: VariableType = "Real"
     unit: str = ""
     description: str = ""
-    start: float | int | bool | str | None = None
+    start: float | int | bool | str | bytes | None = None
     variability: str = "continuous"
     depends_on: tuple[str, ...] | None = ()
+    fmi_type: str = ""
+    initial: str | None = None
+    declared_type: str | None = None
+
+    def __post_init__(self):
+        if not self.fmi_type:  # the exact type of a variable that only gives its kind
+            default = {"Real": "Float64", "Integer": "Int32"}.get(self.type, self.type)
+            object.__setattr__(self, "fmi_type", default)
 
 
 @runtime_checkable
@@ -75,10 +86,45 @@ class Participant(Protocol):
 
 
 class Buffers:
-    """Exchange buffers of one participant: input and output values in ``expose`` order."""
+    """Exchange buffers of one participant, in ``expose`` order.
 
-    def __init__(self, inputs: Sequence[str], outputs: Sequence[str]):
+    Real values (kind ``Real``) live in the float64 arrays ``inputs`` / ``outputs``; every other
+    value in the lists ``input_values`` / ``output_values`` as an exact Python value.
+    ``input_slots[i]`` / ``output_slots[i]`` say where the i-th exposed name lives:
+    ``("real", j)`` or ``("value", j)``. Without ``input_kinds`` / ``output_kinds`` (name ->
+    kind) every variable is Real, as for controllers and sources.
+    """
+
+    def __init__(self, inputs: Sequence[str], outputs: Sequence[str],
+                 input_kinds: Mapping[str, str] | None = None, output_kinds: Mapping[str, str] | None = None):
         self.input_names = list(inputs)
         self.output_names = list(outputs)
-        self.inputs = np.zeros(len(self.input_names))
-        self.outputs = np.zeros(len(self.output_names))
+        self.input_slots = _slots(self.input_names, input_kinds or {})
+        self.output_slots = _slots(self.output_names, output_kinds or {})
+        self.inputs = np.zeros(sum(lane == "real" for lane, _ in self.input_slots))
+        self.outputs = np.zeros(sum(lane == "real" for lane, _ in self.output_slots))
+        self.input_values: list = [None] * (len(self.input_names) - len(self.inputs))
+        self.output_values: list = [None] * (len(self.output_names) - len(self.outputs))
+
+    @property
+    def real_output_names(self) -> list[str]:
+        """The names of ``outputs``' values, in order."""
+        return [n for n, (lane, _) in zip(self.output_names, self.output_slots) if lane == "real"]
+
+    def output_slot(self, name: str) -> tuple[str, int]:
+        return self.output_slots[self.output_names.index(name)]
+
+    def input_slot(self, name: str) -> tuple[str, int]:
+        return self.input_slots[self.input_names.index(name)]
+
+
+def _slots(names: Sequence[str], kinds: Mapping[str, str]) -> list[tuple[str, int]]:
+    slots, real, value = [], 0, 0
+    for name in names:
+        if kinds.get(name, "Real") == "Real":
+            slots.append(("real", real))
+            real += 1
+        else:
+            slots.append(("value", value))
+            value += 1
+    return slots

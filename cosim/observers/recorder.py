@@ -1,50 +1,98 @@
-"""The recorder: selected outputs after every step, in memory and streamed to result files."""
+"""The recorder: selected outputs after every step, in memory and streamed to result files.
+
+Real columns (``time`` and every Float64 / Float32 output) are collected in fixed-size float64
+chunks; the columns of every other type (integers of any width, booleans, enumerations, strings,
+binaries) in lists of exact Python values, so an Int64 or UInt64 keeps all its digits. Each full
+chunk is handed to the sinks as a :class:`Block`, and the partial last chunk when the run ends
+(successfully or not). :meth:`Recorder.frame` returns every row as a pandas DataFrame with a
+``time`` column and one column per signal, each of its type's dtype.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from cosim.master.algorithm import FixedStepAlgorithm
+from cosim.master.values import FMI_TYPES
 from cosim.observers.sinks import ResultSink
+
+
+@dataclass
+class Block:
+    """Rows of a chunk: ``real`` (rows x real columns, ``time`` first) and, per value column, its
+    values; ``layout`` says for every column, in order, ("real", j) or ("value", j)."""
+
+    real: np.ndarray
+    values: list[list]
+    layout: list[tuple[str, int]]
+
+    def __len__(self) -> int:
+        return len(self.real)
+
+    def rows(self) -> list[list]:
+        """The rows with the columns in order (values as they are)."""
+        real_rows = self.real.tolist()
+        if not self.values:
+            return real_rows
+        columns = [(self.values[j] if lane == "value" else None, j) for lane, j in self.layout]
+        return [[col[i] if col is not None else real_rows[i][j] for col, j in columns]
+                for i in range(len(real_rows))]
 
 
 class Recorder:
     """Records ``time`` and the given ``participant.variable`` outputs after every step.
 
-    Rows are collected in fixed-size numpy chunks; each full chunk is handed to the sinks, and
-    the partial last chunk when the run ends (successfully or not). :meth:`frame` returns every
-    row as a pandas DataFrame with a ``time`` column and one column per signal.
+    ``types`` maps a signal to its FMI type (default Float64); see the module docstring.
     """
 
     def __init__(self, algorithm: FixedStepAlgorithm, signals: Sequence[str],
-                 sinks: Sequence[ResultSink] = (), chunk_rows: int = 500):
+                 sinks: Sequence[ResultSink] = (), chunk_rows: int = 500, types: Mapping[str, str] | None = None):
         self.columns = ["time", *signals]
+        self.types = {"time": "Float64", **{s: (types or {}).get(s, "Float64") for s in signals}}
         self.sinks = list(sinks)
         self.chunk_rows = chunk_rows
         self._algorithm = algorithm
         self._signals = list(signals)
-        self._chunks: list[np.ndarray] = []
-        self._chunk = np.empty((chunk_rows, len(self.columns)))
+        self.layout: list[tuple[str, int]] = []
+        n_real = n_value = 0
+        for column in self.columns:
+            if FMI_TYPES.get(self.types[column], FMI_TYPES["Float64"]).kind == "Real":
+                self.layout.append(("real", n_real))
+                n_real += 1
+            else:
+                self.layout.append(("value", n_value))
+                n_value += 1
+        self._chunks: list[Block] = []
+        self._chunk = np.empty((chunk_rows, n_real))
+        self._value_chunk: list[list] = [[] for _ in range(n_value)]
         self._fill = 0
         self._sources: list[tuple[np.ndarray, int]] = []
+        self._value_sources: list[tuple[list, int]] = []
         self.rows = 0
 
     def _bind(self) -> None:
         algorithm = self._algorithm
-        sources = []
+        sources, value_sources = [], []
         for signal in self._signals:
             participant, _, variable = signal.partition(".")
-            names = algorithm.participants[participant].buffers.output_names
-            sources.append((algorithm.published(participant), names.index(variable)))
+            lane, index = algorithm.participants[participant].buffers.output_slot(variable)
+            if lane == "real":
+                sources.append((algorithm.published(participant), index))
+            else:
+                value_sources.append((algorithm.published_values(participant), index))
         self._sources = sources
+        self._value_sources = value_sources
 
     def _record(self, time: float) -> None:
         row = self._chunk[self._fill]
         row[0] = time
         for j, (values, index) in enumerate(self._sources, start=1):
             row[j] = values[index]
+        for column, (values, index) in zip(self._value_chunk, self._value_sources):
+            column.append(values[index])
         self._fill += 1
         self.rows += 1
         if self._fill == self.chunk_rows:
@@ -53,7 +101,8 @@ class Recorder:
     def _flush(self) -> None:
         if self._fill == 0:
             return
-        block = self._chunk[: self._fill].copy()
+        block = Block(self._chunk[: self._fill].copy(), self._value_chunk, self.layout)
+        self._value_chunk = [[] for _ in self._value_chunk]
         self._chunks.append(block)
         for sink in self.sinks:
             sink.write(block)
@@ -73,15 +122,36 @@ class Recorder:
             for sink in self.sinks:
                 sink.close()
 
+    def _blocks(self) -> list[Block]:
+        pending = [Block(self._chunk[: self._fill], self._value_chunk, self.layout)] if self._fill else []
+        return self._chunks + pending
+
     def array(self) -> np.ndarray:
-        """All rows recorded so far (flushed and pending) as one array."""
-        parts = self._chunks + ([self._chunk[: self._fill]] if self._fill else [])
+        """All rows recorded so far (flushed and pending) of the Real columns as one array."""
+        parts = [b.real for b in self._blocks()]
         if not parts:
-            return np.empty((0, len(self.columns)))
+            return np.empty((0, self._chunk.shape[1]))
         return np.concatenate(parts)
 
     def frame(self):
-        """All rows as a pandas DataFrame."""
+        """All rows as a pandas DataFrame, each column of its type's dtype."""
         import pandas as pd
 
-        return pd.DataFrame(self.array(), columns=self.columns)
+        real = self.array()
+        blocks = self._blocks()
+        data = {}
+        for column, (lane, j) in zip(self.columns, self.layout):
+            if lane == "real":
+                data[column] = real[:, j]
+            else:
+                values = [v for b in blocks for v in b.values[j]]
+                data[column] = _typed_series(values, self.types[column])
+        return pd.DataFrame(data, columns=self.columns)
+
+
+def _typed_series(values: list, fmi_type: str):
+    """A column of exact values as numpy (integers, booleans) or object (strings, bytes) data."""
+    dtype = FMI_TYPES[fmi_type].numpy
+    if dtype == "object" or any(v is None for v in values):
+        return np.array(values, dtype=object)
+    return np.array(values, dtype=dtype)

@@ -1,11 +1,18 @@
-"""The FMU participant: an FMI 2.0 or 3.0 Co-Simulation FMU driven through fmpy.
+"""The FMU participant: an FMI 1.0, 2.0 or 3.0 Co-Simulation FMU driven through fmpy.
 
-This is the only module that speaks FMI. It uses fmpy's ``FMU2Slave`` / ``FMU3Slave`` for
-loading and life-cycle calls, and fmpy's raw C entry points with preallocated value-reference and
-value arrays for the per-step calls (set inputs, ``doStep``, get outputs), so a step costs three
-C calls and no allocation. Every status worse than Warning becomes a
+This module and its Model Exchange sibling (:mod:`cosim.participants.fmu_me`) are the only ones
+that speak FMI. They use fmpy's ``FMU1Slave`` / ``FMU2Slave`` / ``FMU3Slave`` (and ``*Model``)
+for loading and life-cycle calls, and fmpy's raw C entry points with preallocated buffers for the
+per-step calls (:mod:`cosim.participants.fmu_exchange`: one get / set per FMI type, a single
+call for scalar Float64 outputs). Every status worse than Warning becomes a
 :class:`cosim.errors.FMICallError` naming the participant, the FMI function and the status, with
-the FMU's last error log messages attached.
+the FMU's last error log messages attached. A request of the FMU to end the simulation (FMI 2.0
+``fmi2Discard`` with ``fmi2Terminated``, FMI 3.0 ``terminateSimulation``) is not an error: it is
+raised as :class:`cosim.errors.TerminationRequested` and the run ends there.
+
+Start values are set in the state the FMI standard allows for them
+(:func:`cosim.participants.fmi_rules.start_phase`): structural parameters in Configuration Mode
+(FMI 3.0, before the array sizes are known), inputs in Initialization Mode, all others before it.
 """
 
 from __future__ import annotations
@@ -14,159 +21,165 @@ import ctypes
 import logging
 import shutil
 import tempfile
-from collections import deque
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from cosim.errors import FMICallError, FMUError
+from cosim.errors import FMICallError, FMUError, TerminationRequested
 from cosim.master.participant import Buffers, Variable
+from cosim.master.values import value_problem
 from cosim.participants import fmu_pool
+from cosim.participants.fmi_rules import start_phase, start_value_problem
 from cosim.participants.fmu_archive import FMUInfo, read_fmu_info, safe_extract
-
-_STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
-_SETTABLE_CAUSALITIES = {"parameter", "input", "structuralParameter"}
+from cosim.participants.fmu_exchange import Exchange, function_name
+from cosim.participants.fmu_logging import (
+    ERROR_CATEGORIES,
+    FMI2_COLLECTORS,
+    LogCollector,
+    fmi2_logger,
+    status_name,
+)
+from cosim.participants.fmu_variables import Layout, array_value_problem, array_values
 
 log = logging.getLogger("cosim.participants.fmu")
 
-
-def status_name(fmi_version: int, status: int) -> str:
-    """``fmi2Error`` style name of an FMI status code."""
-    label = _STATUS[status] if 0 <= status < len(_STATUS) else f"<illegal status {status}>"
-    return f"fmi{fmi_version}{label}"
+_FMI2_TERMINATED = 2  # fmi2StatusKind fmi2Terminated
+_FMI2_LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
+_DISCARD = 2
 
 
-def check_start_value(variable: Variable, value: Any) -> str | None:
-    """Why ``value`` cannot be the start value of ``variable``, or None when it can."""
-    if variable.causality not in _SETTABLE_CAUSALITIES and not (
-            variable.causality == "local" and variable.variability != "constant"):
-        return (f"'{variable.name}' has causality '{variable.causality}' and cannot be set "
-                f"(only parameters and inputs can)")
-    if variable.variability == "constant":
-        return f"'{variable.name}' is a constant and cannot be set"
-    kind = variable.type
-    if kind == "Real" and (isinstance(value, bool) or not isinstance(value, (int, float))):
-        return f"'{variable.name}' is Real; expected a number, got {value!r}"
-    if kind in ("Integer", "Enumeration") and (isinstance(value, bool) or not isinstance(value, int)):
-        return f"'{variable.name}' is {kind}; expected an integer, got {value!r}"
-    if kind == "Boolean" and not isinstance(value, bool):
-        return f"'{variable.name}' is Boolean; expected true or false, got {value!r}"
-    if kind == "String" and not isinstance(value, str):
-        return f"'{variable.name}' is String; expected a string, got {value!r}"
+def check_start_value(variable: Variable, value: Any, fmi_version: int = 2) -> str | None:
+    """Why ``value`` cannot be given to ``variable`` before the run (None when it can)."""
+    rule = start_value_problem(variable.causality, variable.variability, variable.initial, fmi_version)
+    if rule:
+        return f"'{variable.name}' cannot be set: {rule}"
+    problem = value_problem(variable.fmi_type, value, fmi_version)
+    if problem:
+        return f"'{variable.name}' is {variable.fmi_type}; {problem}"
     return None
 
 
-_ERROR_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")
+def start_value_problems(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, str]:
+    """Problems of the start values ``values`` (model variable or element name -> value), by name.
 
-# FMI 2 loggers are variadic, so fmpy formats messages in a native proxy that forwards to ONE
-# process-wide Python function (the last one registered). cosim registers a single dispatcher
-# and routes each message by the instance name the FMU passes with it (the participant name).
-_FMI2_COLLECTORS: dict[str, _LogCollector] = {}
-_FMI2_LOGGER = None
-
-
-def _fmi2_dispatch(env, instance, status, category, message) -> None:
-    name = (instance or b"").decode("utf-8", "replace")
-    collector = _FMI2_COLLECTORS.get(name)
-    if collector is not None:
-        collector(status, category, message)
-    else:
-        log.getChild(name or "unknown").debug("%s", (message or b"").decode("utf-8", "replace"))
-
-
-def _fmi2_logger():
-    global _FMI2_LOGGER
-    if _FMI2_LOGGER is None:
-        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
-
-        _FMI2_LOGGER = fmi2CallbackLoggerTYPE(_fmi2_dispatch)
-    return _FMI2_LOGGER
-
-
-class _LogCollector:
-    """Receives the FMU's log messages: forwards them to Python logging and keeps the last ones."""
-
-    def __init__(self, name: str):
-        self.name = name
-        self.recent: deque[tuple[int, str, str]] = deque(maxlen=20)
-        self.logger = log.getChild(name)
-
-    def __call__(self, status: int, category: bytes | None, message: bytes | None) -> None:
-        text = (message or b"").decode("utf-8", "replace")
-        cat = (category or b"").decode("utf-8", "replace")
-        self.recent.append((status, cat, text))
-        # Errors travel with the FMICallError that follows them; log them below the default level.
-        level = logging.INFO if status >= 3 else logging.WARNING if status >= 1 else logging.DEBUG
-        self.logger.log(level, "[%s] %s", cat, text)
-
-    def errors(self) -> str:
-        texts = [text for status, _, text in self.recent if status >= 2]
-        return "; ".join(texts[-3:])
+    A whole array takes a list (flat or nested, row-major) or one value for every element; an
+    element (``A[1,2]``) takes one value. Structural parameters must be set by their own name.
+    """
+    structural = {k: v for k, v in values.items() if k in info.model_variables
+                  and info.model_variables[k].causality == "structuralParameter"}
+    problems: dict[str, str] = {}
+    for name, value in structural.items():
+        mv = info.model_variables[name]
+        problem = value_problem(mv.fmi_type, value, info.fmi_version)
+        if problem:
+            problems[name] = f"'{name}' is {mv.fmi_type}; {problem}"
+    try:
+        layout = Layout(info.model_variables, {k: int(v) for k, v in structural.items() if k not in problems})
+    except (TypeError, ValueError) as exc:
+        return {**problems, "": str(exc)}
+    for name, value in values.items():
+        if name in structural:
+            continue
+        mv = info.model_variables.get(name)
+        if mv is not None and mv.is_array:
+            rule = start_value_problem(mv.causality, mv.variability, mv.initial, info.fmi_version)
+            problem = f"'{name}' cannot be set: {rule}" if rule else array_value_problem(
+                mv, layout.shapes[name], value, info.fmi_version)
+        elif name in layout.variables:
+            problem = check_start_value(layout.variables[name], value, info.fmi_version)
+        else:
+            problem = f"no variable named '{name}'"
+        if problem:
+            problems[name] = problem
+    return problems
 
 
 class FMUParticipant:
-    """An FMI 2.0 / 3.0 Co-Simulation FMU as a participant.
+    """An FMI 1.0 / 2.0 / 3.0 Co-Simulation FMU as a participant.
 
     Parameters
     ----------
     name : instance name used in connections and error messages.
     path : the .fmu file.
-    start_values : parameter and start values applied before initialisation, by variable name.
+    start_values : parameter and start values applied before initialisation, by variable name
+        (an array by its name with a list, or an element ``A[1,2]``).
     logging_on : pass ``loggingOn`` to the FMU (its messages go to the ``cosim.participants.fmu.<name>`` logger).
+    tolerance : relative tolerance passed to the FMU (setupExperiment / enterInitializationMode);
+        default: the DefaultExperiment's, if it declares one.
     """
 
+    interface = "co-simulation"
+
     def __init__(self, name: str, path: Path | str, start_values: Mapping[str, Any] | None = None,
-                 logging_on: bool = False, info: FMUInfo | None = None):
+                 logging_on: bool = False, info: FMUInfo | None = None, tolerance: float | None = None):
         self.name = name
         self.path = Path(path)
         self.info = info or read_fmu_info(self.path)
-        self.variables: dict[str, Variable] = self.info.variables
+        self._check_interface()
+        self.start_values = dict(start_values or {})
+        problems = start_value_problems(self.info, self.start_values)
+        if problems:
+            raise FMUError(f"participant '{name}' ({self.path.name}): " + "; ".join(problems.values()))
+        structural = {k: int(v) for k, v in self.start_values.items() if k in self.info.model_variables
+                      and self.info.model_variables[k].causality == "structuralParameter"}
+        self.layout = Layout(self.info.model_variables, structural)
+        self.variables: dict[str, Variable] = self.layout.variables
+        self.arrays = self.layout.arrays
         self.inputs = {n: v for n, v in self.variables.items() if v.causality == "input"}
         self.outputs = {n: v for n, v in self.variables.items() if v.causality == "output"}
-        self.start_values = dict(start_values or {})
+        self.tolerance = tolerance if tolerance is not None else self.info.default_tolerance
         self.logging_on = logging_on
         self._fmu = None
         self._unzip_dir: Path | None = None
         self._instantiated = False
         self._initialized = False
-        self._log = _LogCollector(name)
+        self._log = LogCollector(name)
         self._keepalive: dict[str, Any] = {"log_target": [self._log]}
         self._failed = False
         self.buffers = Buffers([], [])
-        problems = [p for p in (self._start_value_problem(k, v) for k, v in self.start_values.items()) if p]
-        if problems:
-            raise FMUError(f"participant '{name}' ({self.path.name}): " + "; ".join(problems))
+        self._exchange: Exchange | None = None
+
+    def _check_interface(self) -> None:
+        if not self.info.has_co_simulation:
+            raise FMUError(f"participant '{self.name}': {self.path.name} offers Model Exchange only; run it with "
+                           f"'interface: model-exchange' (cosim then integrates it)")
+
+    @property
+    def fmi_version(self) -> int:
+        return self.info.fmi_version
 
     # -- configuration --------------------------------------------------------------------------
 
-    def _start_value_problem(self, name: str, value: Any) -> str | None:
-        variable = self.variables.get(name)
-        if variable is None:
-            return f"no variable named '{name}'"
-        return check_start_value(variable, value)
-
     def expose(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
-        self.buffers = Buffers(inputs, outputs)
-        vr = self.info.value_references
-        self._in_vrs = (ctypes.c_uint * len(inputs))(*[vr[n] for n in inputs])
-        self._out_vrs = (ctypes.c_uint * len(outputs))(*[vr[n] for n in outputs])
-        self._in_all_real = all(self.variables[n].type == "Real" for n in inputs)
-        self._out_all_real = all(self.variables[n].type == "Real" for n in outputs)
-        if self.info.fmi_version == 3:
-            float64 = {"Float64"}
-            self._in_all_real &= all(self.info.fmi3_types[n] in float64 for n in inputs)
-            self._out_all_real &= all(self.info.fmi3_types[n] in float64 for n in outputs)
+        kinds_in = {n: self.variables[n].type for n in inputs}
+        kinds_out = {n: self.variables[n].type for n in outputs}
+        self.buffers = Buffers(inputs, outputs, kinds_in, kinds_out)
+        starts = {element: value for element, value in self._element_starts().items()
+                  if self.variables[element].causality == "input"}
+        self._exchange = Exchange(self.name, self.layout, self.buffers, self.fmi_version, starts)
         double_p = ctypes.POINTER(ctypes.c_double)
         self._in_ptr = self.buffers.inputs.ctypes.data_as(double_p)
         self._out_ptr = self.buffers.outputs.ctypes.data_as(double_p)
+
+    def _element_starts(self) -> dict[str, Any]:
+        """The run's start values per element (an array value spread over its elements)."""
+        result = {}
+        for name, value in self.start_values.items():
+            mv = self.info.model_variables.get(name)
+            if mv is not None and mv.is_array:
+                for element, v in zip(self.layout.arrays[name], array_values(mv, self.layout.shapes[name], value)):
+                    result[element] = v
+            elif name in self.variables:
+                result[name] = value
+        return result
 
     # -- life cycle -----------------------------------------------------------------------------
 
     def _raise(self, function: str, status: int, time: float | None = None):
         self._failed = True
-        raise FMICallError(self.name, function, status_name(self.info.fmi_version, status), time,
+        raise FMICallError(self.name, function, status_name(self.fmi_version, status), time,
                            self._log.errors())
 
     def _guard(self, function: str, call, *args, time: float | None = None):
@@ -185,25 +198,33 @@ class FMUParticipant:
             self._failed = True
             raise FMICallError(self.name, function, "exception", time, f"{exc} {self._log.errors()}".strip()) from exc
 
-    def _load(self) -> None:
-        """Unpack, load and instantiate the FMU (or take a pooled instance and reset it)."""
+    def _fmpy_class(self):
+        from fmpy.fmi1 import FMU1Slave
         from fmpy.fmi2 import FMU2Slave
         from fmpy.fmi3 import FMU3Slave
 
+        return {1: FMU1Slave, 2: FMU2Slave, 3: FMU3Slave}[self.fmi_version]
+
+    @property
+    def _model_identifier(self) -> str:
+        return self.info.model_identifier
+
+    def _load(self) -> None:
+        """Unpack, load and instantiate the FMU (or take a pooled instance and reset it)."""
         pooled = fmu_pool.acquire(self._pool_key, self.name)
         if pooled is not None:
             self._fmu, self._unzip_dir, self._keepalive = pooled.fmu, pooled.unzip_dir, pooled.keepalive
             self._instantiated = True
             self._keepalive["log_target"][0] = self._log
-            _FMI2_COLLECTORS[self.name] = self._log
-            self._guard(f"fmi{self.info.fmi_version}Reset", self._fmu.reset)
+            FMI2_COLLECTORS[self.name] = self._log
+            self._guard(f"fmi{self.fmi_version}Reset", self._fmu.reset)
             return
         self._unzip_dir = Path(tempfile.mkdtemp(prefix=f"cosim-{self.name}-"))
         safe_extract(self.path, self._unzip_dir)
-        cls = FMU2Slave if self.info.fmi_version == 2 else FMU3Slave
+        cls = self._fmpy_class()
         try:
             self._fmu = cls(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
-                            modelIdentifier=self.info.model_identifier, instanceName=self.name)
+                            modelIdentifier=self._model_identifier, instanceName=self.name)
         except Exception as exc:
             raise FMUError(f"participant '{self.name}': cannot load {self.path}: {exc}") from exc
         self._instantiate()
@@ -213,13 +234,21 @@ class FMUParticipant:
     def setup(self, start_time: float, stop_time: float | None) -> None:
         self._load()
         fmu = self._fmu
-        if self.info.fmi_version == 2:
-            self._guard("fmi2SetupExperiment", fmu.setupExperiment, None, start_time, stop_time)
-            self._apply_start_values()
+        self._apply_start_values("configuration")
+        if self.fmi_version == 1:
+            self._apply_start_values("instantiated")
+            self._apply_start_values("initialization")
+            self._start_stop = (start_time, stop_time)  # FMI 1.0 initialises in one call, at start()
+        elif self.fmi_version == 2:
+            self._guard("fmi2SetupExperiment", fmu.setupExperiment, self.tolerance, start_time, stop_time)
+            self._apply_start_values("instantiated")
             self._guard("fmi2EnterInitializationMode", fmu.enterInitializationMode)
+            self._apply_start_values("initialization")
         else:
-            self._apply_start_values()
-            self._guard("fmi3EnterInitializationMode", fmu.enterInitializationMode, None, start_time, stop_time)
+            self._apply_start_values("instantiated")
+            self._guard("fmi3EnterInitializationMode", fmu.enterInitializationMode, self.tolerance, start_time,
+                        stop_time)
+            self._apply_start_values("initialization")
         self._bind_raw_functions()
 
     def _logging_categories(self) -> tuple[bool, list[str] | None]:
@@ -230,157 +259,186 @@ class FMUParticipant:
         """
         if self.logging_on:
             return True, None
-        categories = [c for c in self.info.log_categories if c in _ERROR_CATEGORIES]
+        categories = [c for c in self.info.log_categories if c in ERROR_CATEGORIES]
         return (True, categories) if categories else (False, None)
 
     def _instantiate(self) -> None:
         collector = self._log
         logging_on, categories = self._logging_categories()
-        if self.info.fmi_version == 2:
-            from fmpy import calloc, free
-            from fmpy.fmi2 import (
-                fmi2CallbackAllocateMemoryTYPE,
-                fmi2CallbackFreeMemoryTYPE,
-                fmi2CallbackFunctions,
-            )
-
-            callbacks = fmi2CallbackFunctions()
-            callbacks.logger = _fmi2_logger()
-            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            try:
-                from fmpy.logging import addLoggerProxy
-                addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic C message
-            except Exception:  # pragma: no cover - fmpy without its logging helper
-                pass
-            self._keepalive["callbacks"] = callbacks  # must outlive the instance
-            _FMI2_COLLECTORS[self.name] = collector
-            self._guard("fmi2Instantiate", self._fmu.instantiate, False, callbacks, logging_on)
+        if self.fmi_version in (1, 2):
+            self._instantiate_fmi12(collector, logging_on)
         else:
             target = self._keepalive["log_target"]
 
             def log_message(env, status, category, message):
                 target[0](status, category, message)  # the current owner (pooled instances move)
 
-            self._guard("fmi3InstantiateCoSimulation", lambda: self._fmu.instantiate(
-                visible=False, loggingOn=logging_on, logMessage=log_message))
-        if categories:
-            self._guard(f"fmi{self.info.fmi_version}SetDebugLogging", self._fmu.setDebugLogging, True, categories)
+            self._guard("fmi3Instantiate", lambda: self._instantiate_fmi3(logging_on, log_message))
+        if categories and self.fmi_version > 1:
+            self._guard(f"fmi{self.fmi_version}SetDebugLogging", self._fmu.setDebugLogging, True, categories)
 
-    def _apply_start_values(self) -> None:
-        for name, value in self.start_values.items():
+    def _instantiate_fmi3(self, logging_on: bool, log_message) -> None:
+        self._fmu.instantiate(visible=False, loggingOn=logging_on, logMessage=log_message)
+
+    def _instantiate_fmi12(self, collector: LogCollector, logging_on: bool) -> None:
+        from fmpy import calloc, free
+
+        if self.fmi_version == 1:
+            self._guard("fmi1InstantiateSlave", self._fmu.instantiate, "application/x-fmu-sharedlibrary", 0.0,
+                        False, False, None, logging_on)
+            return
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+        )
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2_logger()
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic C message
+        except Exception:  # pragma: no cover - fmpy without its logging helper
+            pass
+        self._keepalive["callbacks"] = callbacks  # must outlive the instance
+        FMI2_COLLECTORS[self.name] = collector
+        self._instantiate_fmi2(callbacks, logging_on)
+
+    def _instantiate_fmi2(self, callbacks, logging_on: bool) -> None:
+        self._guard("fmi2Instantiate", self._fmu.instantiate, False, callbacks, logging_on)
+
+    def _apply_start_values(self, phase: str) -> None:
+        pending = {name: value for name, value in self.start_values.items()
+                   if start_phase(self._causality_of(name)) == phase}
+        if not pending:
+            return
+        configure = phase == "configuration" and self.fmi_version == 3
+        if configure:
+            self._guard("fmi3EnterConfigurationMode", self._fmu.enterConfigurationMode)
+        for name, value in pending.items():
             self.set_value(name, value)
+        if configure:
+            self._guard("fmi3ExitConfigurationMode", self._fmu.exitConfigurationMode)
+
+    def _causality_of(self, name: str) -> str:
+        mv = self.info.model_variables.get(name)
+        return mv.causality if mv is not None else self.variables[name].causality
 
     def set_value(self, name: str, value: Any) -> None:
-        """Set one variable by name (slow path: parameters, start values, tunables)."""
-        variable = self.variables[name]
-        vr = [self.info.value_references[name]]
-        fmu = self._fmu
-        if self.info.fmi_version == 2:
-            setter = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Enumeration": fmu.setInteger,
-                      "Boolean": fmu.setBoolean, "String": fmu.setString}[variable.type]
-            fname = {"Real": "fmi2SetReal", "Boolean": "fmi2SetBoolean",
-                     "String": "fmi2SetString"}.get(variable.type, "fmi2SetInteger")
-        else:
-            kind = self.info.fmi3_types[name]
-            setter = getattr(fmu, f"set{kind if kind != 'Enumeration' else 'Int64'}")
-            fname = f"fmi3Set{kind}"
-        if variable.type == "String":
-            value = str(value)
-        self._guard(fname, setter, vr, [value])
+        """Set one variable by name: a scalar, a whole array (list) or one element ``A[1,2]``
+        (slow path: parameters, start values, tunables)."""
+        mv = self.info.model_variables.get(name)
+        if mv is None:  # an element of an array: set the whole array with that element changed
+            base, flat = self.layout.element_of[name]
+            mv = self.info.model_variables[base]
+            values = list(self.get_value(base)) if self._initialized else [
+                self.variables[e].start for e in self.layout.arrays[base]]
+            values[flat] = value
+            name, value = base, values
+        values = array_values(mv, self.layout.shapes[mv.name], value) if mv.is_array else [value]
+        self._call_typed("Set", mv, values)
 
     def get_value(self, name: str) -> Any:
-        """Read one variable by name (slow path, for tests and inspection)."""
-        variable = self.variables[name]
-        vr = [self.info.value_references[name]]
-        fmu = self._fmu
-        if self.info.fmi_version == 2:
-            getter = {"Real": fmu.getReal, "Integer": fmu.getInteger, "Enumeration": fmu.getInteger,
-                      "Boolean": fmu.getBoolean, "String": fmu.getString}[variable.type]
+        """Read one variable by name (a list for an array); slow path, for tests and inspection."""
+        mv = self.info.model_variables.get(name)
+        if mv is None:
+            base, flat = self.layout.element_of[name]
+            return self.get_value(base)[flat]
+        values = self._call_typed("Get", mv, None)
+        return values if mv.is_array else values[0]
+
+    def _call_typed(self, verb: str, mv, values: list | None):
+        """One get or set of one model variable through a one-variable exchange group."""
+        from cosim.participants.fmu_exchange import Group
+
+        group = Group(mv.fmi_type, [mv], [self.layout.size_of(mv.name)], self.fmi_version)
+        if values is not None:
+            for i, value in enumerate(values):
+                problem = group.write(i, value)
+                if problem:
+                    raise FMUError(f"participant '{self.name}': {mv.name}: {problem}")
+        fname = function_name(self.fmi_version, mv.fmi_type, verb)
+        fn = self._fmu._functions[fname]
+        if self.fmi_version < 3:
+            args = (self._fmu.component, group.vrs, group.n_vr, group.values)
+        elif group.kind == "Binary":
+            args = (self._fmu.component, group.vrs, group.n_vr, group.sizes, group.values, group.n)
         else:
-            kind = self.info.fmi3_types[name]
-            getter = getattr(fmu, f"get{kind if kind != 'Enumeration' else 'Int64'}")
-        return self._guard(f"fmi{self.info.fmi_version}Get{variable.type}", getter, vr)[0]
+            args = (self._fmu.component, group.vrs, group.n_vr, group.values, group.n)
+        status = fn(*args)
+        if status > 1:
+            self._raise(fname, status)
+        if verb == "Get":
+            return [group.read(i) for i in range(group.n)]
+        return None
 
     def _bind_raw_functions(self) -> None:
         functions = self._fmu._functions
         self._component = self._fmu.component
-        if self.info.fmi_version == 2:
-            self._raw_set = functions["fmi2SetReal"]
-            self._raw_get = functions["fmi2GetReal"]
-            self._raw_step = functions["fmi2DoStep"]
-        else:
-            self._raw_set = functions["fmi3SetFloat64"]
-            self._raw_get = functions["fmi3GetFloat64"]
-            self._raw_step = functions["fmi3DoStep"]
+        self._raw_step = functions[f"fmi{self.fmi_version}DoStep"]
+        if self.fmi_version == 3:
             self._event_needed = ctypes.c_bool(False)
             self._terminate_flag = ctypes.c_bool(False)
             self._early_return = ctypes.c_bool(False)
             self._last_time = ctypes.c_double(0.0)
             self._step_refs = (ctypes.byref(self._event_needed), ctypes.byref(self._terminate_flag),
                                ctypes.byref(self._early_return), ctypes.byref(self._last_time))
-        self._bind_exchange()
-
-    def _bind_exchange(self) -> None:
-        """Precompute the argument tuples of the per-step C calls (no work in the hot path)."""
-        n_in, n_out = len(self.buffers.inputs), len(self.buffers.outputs)
-        extra_in = (n_in,) if self.info.fmi_version == 3 else ()
-        extra_out = (n_out,) if self.info.fmi_version == 3 else ()
-        self._set_args = (self._component, self._in_vrs, n_in, self._in_ptr, *extra_in)
-        self._get_args = (self._component, self._out_vrs, n_out, self._out_ptr, *extra_out)
-        kind = "Real" if self.info.fmi_version == 2 else "Float64"
-        self._set_name = f"fmi{self.info.fmi_version}Set{kind}"
-        self._get_name = f"fmi{self.info.fmi_version}Get{kind}"
-        self._fast_in = n_in > 0 and self._in_all_real
-        self._fast_out = n_out > 0 and self._out_all_real
+        self._exchange.bind(functions, self._component, self._in_ptr, self._out_ptr)
+        self._set = self._exchange.set
+        self._get = self._exchange.get
 
     def set_inputs(self, values: np.ndarray) -> None:
         buffer = self.buffers.inputs
         if values is not buffer:
             buffer[:] = values
-        if self._fast_in:
-            status = self._raw_set(*self._set_args)
-            if status > 1:
-                self._raise(self._set_name, status)
-        elif len(buffer):
-            for name, value in zip(self.buffers.input_names, buffer.tolist()):
-                kind = self.variables[name].type
-                self.set_value(name, bool(value) if kind == "Boolean" else
-                               int(value) if kind in ("Integer", "Enumeration") else value)
+        self._set(self._raise)
 
     def get_outputs(self) -> np.ndarray:
-        buffer = self.buffers.outputs
-        if self._fast_out:
-            status = self._raw_get(*self._get_args)
-            if status > 1:
-                self._raise(self._get_name, status)
-        else:
-            for i, name in enumerate(self.buffers.output_names):
-                buffer[i] = float(self.get_value(name))
-        return buffer
+        self._get(self._raise)
+        return self.buffers.outputs
 
     def start(self) -> None:
-        fname = f"fmi{self.info.fmi_version}ExitInitializationMode"
-        self._guard(fname, self._fmu.exitInitializationMode)
+        if self.fmi_version == 1:
+            start, stop = self._start_stop
+            self._guard("fmi1InitializeSlave", self._fmu.initialize, start, stop)
+        else:
+            self._guard(f"fmi{self.fmi_version}ExitInitializationMode", self._fmu.exitInitializationMode)
         self._initialized = True
 
     def do_step(self, t: float, h: float) -> None:
-        if self.info.fmi_version == 2:
-            status = self._raw_step(self._component, t, h, 1)
-            if status > 1:
-                self._raise("fmi2DoStep", status, t)
-        else:
+        if self.fmi_version == 3:
             status = self._raw_step(self._component, t, h, True, *self._step_refs)
             if status > 1:
                 self._raise("fmi3DoStep", status, t)
             if self._terminate_flag.value:
-                raise FMICallError(self.name, "fmi3DoStep", "terminateSimulation requested", t,
-                                   self._log.errors())
+                raise TerminationRequested(self.name, "fmi3DoStep", self._last_time.value)
+            return
+        status = self._raw_step(self._component, t, h, 1)
+        if status == _DISCARD:
+            self._discarded(t)
+        elif status > 1:
+            self._raise(f"fmi{self.fmi_version}DoStep", status, t)
+
+    def _discarded(self, t: float) -> None:
+        """doStep returned Discard: a request to terminate (fmiTerminated), else an error."""
+        v = self.fmi_version
+        terminated, last = ctypes.c_int(0), ctypes.c_double(t)
+        if v == 1:
+            terminated = ctypes.c_char(b"\x00")
+        functions = self._fmu._functions
+        status = functions[f"fmi{v}GetBooleanStatus"](self._component, _FMI2_TERMINATED, ctypes.byref(terminated))
+        asked = status <= 1 and terminated.value not in (0, b"\x00")
+        if asked:
+            functions[f"fmi{v}GetRealStatus"](self._component, _FMI2_LAST_SUCCESSFUL_TIME, ctypes.byref(last))
+            raise TerminationRequested(self.name, f"fmi{v}DoStep", last.value)
+        self._raise(f"fmi{v}DoStep", _DISCARD, t)
 
     @property
     def _pool_key(self) -> str:
         # an instance keeps the loggingOn it was instantiated with: part of what may be reused
-        return f"{self.info.sha256}:{int(self.logging_on)}"
+        return f"{self.info.sha256}:{self.interface}:{int(self.logging_on)}"
 
     def abandon(self) -> None:
         """The run failed: free this instance at terminate instead of keeping it for reuse."""
@@ -397,7 +455,7 @@ class FMUParticipant:
                     except Exception as exc:  # already failed: keep the first error
                         self._failed = True
                         log.debug("participant %s: terminate failed: %s", self.name, exc)
-                if not self._failed and self._unzip_dir is not None:
+                if not self._failed and self._unzip_dir is not None and self.fmi_version > 1:
                     keep = fmu_pool.PooledFMU(fmu, self._unzip_dir, self._keepalive)
                     pooled = fmu_pool.release(self._pool_key, self.name, keep)
                 if not pooled:
@@ -406,8 +464,8 @@ class FMUParticipant:
                     except Exception as exc:
                         log.debug("participant %s: freeInstance failed: %s", self.name, exc)
         finally:
-            if _FMI2_COLLECTORS.get(self.name) is self._log:
-                del _FMI2_COLLECTORS[self.name]
+            if FMI2_COLLECTORS.get(self.name) is self._log:
+                del FMI2_COLLECTORS[self.name]
             self._instantiated = self._initialized = False
             if self._unzip_dir is not None and not pooled:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)

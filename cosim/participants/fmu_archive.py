@@ -5,9 +5,11 @@ folder (no absolute paths, drive letters, ``..`` components or symbolic links) a
 fill the disk (at most :data:`MAX_UNPACKED_BYTES` in all, at most :data:`MAX_COMPRESSION_RATIO`
 to 1 for an entry above :data:`RATIO_CHECK_BYTES`: a zip bomb is refused before anything is
 written), and
-:func:`read_fmu_info` turns fmpy's model description into :class:`FMUInfo`: the FMI version,
-identifiers, the Co-Simulation capability and every variable as a :class:`cosim.master.participant.Variable`
-with units and direct-feedthrough dependencies from the ModelStructure.
+:func:`read_fmu_info` turns fmpy's model description (FMI 1.0, 2.0 or 3.0) into :class:`FMUInfo`:
+the version, the interfaces and their identifiers and capabilities, the default experiment,
+every variable as a :class:`~cosim.participants.fmu_variables.ModelVariable` (type, shape, start
+value, direct-feedthrough dependencies from the ModelStructure) and the features of the FMU that
+cosim does not support, each with its reason (``unsupported``).
 """
 
 from __future__ import annotations
@@ -16,11 +18,13 @@ import hashlib
 import logging
 import stat
 import zipfile
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
 
 from cosim.errors import FMUError, UnsafeArchiveError
 from cosim.master.participant import Variable
+from cosim.master.values import FMI_TYPES, fmi_type_name
+from cosim.participants.fmu_variables import Layout, ModelVariable
 
 log = logging.getLogger("cosim.participants.fmu")
 
@@ -28,34 +32,45 @@ MAX_UNPACKED_BYTES = 4 * 1024**3  # the sum of the uncompressed sizes of an arch
 MAX_COMPRESSION_RATIO = 1000  # uncompressed / compressed size of one entry ...
 RATIO_CHECK_BYTES = 1024**2  # ... checked for entries larger than this (small files compress well)
 
-_FMI3_TYPES = {
-    "Float64": "Real", "Float32": "Real",
-    "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer", "UInt16": "Integer",
-    "Int32": "Integer", "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer",
-    "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration",
-}
-
-
 @dataclass(frozen=True)
 class FMUInfo:
     """What cosim needs to know about an FMU, read from its modelDescription.xml."""
 
     path: Path
-    fmi_version: int
+    fmi_version: int  # 1, 2 or 3
     model_name: str
-    model_identifier: str
-    token: str  # GUID (FMI 2) or instantiationToken (FMI 3)
+    model_identifier: str  # of the Co-Simulation interface, else of Model Exchange
+    token: str  # GUID (FMI 1 / 2) or instantiationToken (FMI 3)
     description: str
     generation_tool: str
     can_get_set_state: bool
     has_model_exchange: bool
-    variables: dict[str, Variable]
-    value_references: dict[str, int]
-    fmi3_types: dict[str, str]  # FMI 3 variable type per name (Float64, Int32, ...)
+    variables: dict[str, Variable]  # element name -> Variable, structural parameters at their start
+    value_references: dict[str, int]  # model variable name -> value reference
+    fmi3_types: dict[str, str]  # model variable name -> its FMI type (Float64, Int32, ..., FMI 1 / 2 too)
     default_step: float | None
     sha256: str
     validation_problems: tuple[str, ...] = ()  # fmpy's findings; reported, not fatal
     log_categories: tuple[str, ...] = ()
+    model_variables: dict[str, ModelVariable] = field(default_factory=dict)
+    has_co_simulation: bool = True
+    me_model_identifier: str | None = None
+    me_can_get_set_state: bool = False
+    default_start: float | None = None
+    default_stop: float | None = None
+    default_tolerance: float | None = None
+    enumerations: dict[str, dict[str, int]] = field(default_factory=dict)
+    event_indicators: int = 0
+    continuous_states: int = 0
+    needs_completed_integrator_step: bool = True
+    can_handle_variable_step: bool = True
+    instantiate_once_per_process: bool = False
+    unsupported: tuple[str, ...] = ()  # features cosim refuses, each with the reason
+
+    @property
+    def interfaces(self) -> tuple[str, ...]:
+        return tuple(name for name, present in (("co-simulation", self.has_co_simulation),
+                                                ("model-exchange", self.has_model_exchange)) if present)
 
 
 def sha256_of(path: Path) -> str:
@@ -135,25 +150,29 @@ def safe_extract(path: Path, target: Path, fmu: bool = True, max_bytes: int = MA
     return target
 
 
-def _variable_from(mv, fmi_version: int, depends: dict[str, tuple[str, ...] | None]) -> Variable:
-    type_ = _FMI3_TYPES.get(mv.type, mv.type) if fmi_version == 3 else mv.type
-    unit = mv.unit or (mv.declaredType.unit if mv.declaredType is not None else None) or ""
-    start = mv.start
-    if start is not None and type_ == "Real":
+def _parse_start(text, fmi_type: str, is_array: bool):
+    """The model description's start value as Python value(s) (a list for an array)."""
+    if text is None:
+        return None
+    kind = FMI_TYPES[fmi_type].kind if fmi_type in FMI_TYPES else "String"
+    parts = str(text).split() if is_array and kind != "String" else [text]
+
+    def one(part):
         try:
-            start = float(start)
+            if kind == "Real":
+                return float(part)
+            if kind in ("Integer", "Enumeration"):
+                return int(part)
+            if kind in ("Boolean", "Clock"):
+                return str(part).strip().lower() in ("true", "1")
+            if kind == "Binary":
+                return bytes.fromhex(str(part)) if isinstance(part, str) else bytes(part)
         except (TypeError, ValueError):
-            pass
-    return Variable(
-        name=mv.name,
-        causality=mv.causality,
-        type=type_,
-        unit=unit,
-        description=mv.description or "",
-        start=start,
-        variability=mv.variability or "continuous",
-        depends_on=depends.get(mv.name, ()) if mv.causality == "output" else (),
-    )
+            return part  # reported by fmpy's validation; kept as written
+        return part
+
+    values = [one(p) for p in parts]
+    return values if is_array else values[0]
 
 
 def _output_dependencies(md) -> dict[str, tuple[str, ...] | None]:
@@ -166,6 +185,44 @@ def _output_dependencies(md) -> dict[str, tuple[str, ...] | None]:
             result[unknown.variable.name] = tuple(
                 v.name for v in unknown.dependencies if v.causality == "input")
     return result
+
+
+def _model_variable(mv, fmi_version: int, depends, by_vr) -> ModelVariable:
+    fmi_type = fmi_type_name(mv.type, fmi_version)
+    dims = []
+    for d in getattr(mv, "dimensions", None) or ():
+        if d.start is not None:
+            dims.append(int(d.start))
+        else:
+            dims.append(by_vr[d.valueReference].name if d.valueReference in by_vr else 0)
+    unit = mv.unit or (mv.declaredType.unit if mv.declaredType is not None and hasattr(mv.declaredType, "unit")
+                       else None) or ""
+    declared = mv.declaredType.name if mv.declaredType is not None else None
+    return ModelVariable(
+        name=mv.name, vr=mv.valueReference, fmi_type=fmi_type, causality=mv.causality or "local",
+        variability=mv.variability or "continuous", initial=mv.initial, unit=unit,
+        description=mv.description or "", start=_parse_start(mv.start, fmi_type, bool(dims)),
+        dimensions=tuple(dims), declared_type=declared,
+        depends_on=depends.get(mv.name, ()) if mv.causality == "output" else (),
+        sourceline=getattr(mv, "sourceline", None))
+
+
+def _unsupported(md, fmi_version: int, model_variables: dict[str, ModelVariable]) -> tuple[str, ...]:
+    """Features of the FMU that cosim cannot run, each with the reason (``cosim check`` lists them)."""
+    found = []
+    clocks = [v.name for v in model_variables.values() if v.fmi_type == "Clock"]
+    if clocks:
+        found.append(f"Clock variables ({', '.join(clocks)}): clocked partitions need FMI 3.0 Event Mode or "
+                     f"Scheduled Execution, which cosim does not support")
+    for v in model_variables.values():
+        if v.is_array and v.kind in ("String", "Binary", "Clock"):
+            found.append(f"'{v.name}' is an array of {v.fmi_type}: cosim supports arrays of numbers and booleans")
+        if v.fmi_type not in FMI_TYPES:
+            found.append(f"'{v.name}' has the type {v.fmi_type}, which cosim does not know")
+    cs = md.coSimulation
+    if fmi_version == 3 and cs is not None and getattr(cs, "hasEventMode", False) and clocks:
+        found.append("Co-Simulation with Event Mode (hasEventMode) for its clocks: not supported")
+    return tuple(found)
 
 
 _INFO_CACHE: dict[tuple[str, int, int], FMUInfo] = {}
@@ -202,30 +259,57 @@ def _read_fmu_info(path: Path) -> FMUInfo:
     for finding in findings:
         log.warning("%s: %s", path.name, finding)
     fmi_version = int(md.fmiVersion.split(".")[0])
-    if fmi_version not in (2, 3):
-        raise FMUError(f"{path}: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 are)")
-    if md.coSimulation is None:
-        raise FMUError(f"{path}: the FMU has no Co-Simulation interface (Model Exchange only)")
+    if fmi_version not in (1, 2, 3):
+        raise FMUError(f"{path}: FMI {md.fmiVersion} is not supported (FMI 1.0, 2.0 and 3.0 are)")
+    cs, me = md.coSimulation, md.modelExchange
+    if cs is None and me is None:
+        se = getattr(md, "scheduledExecution", None)
+        raise FMUError(f"{path}: the FMU offers {'only Scheduled Execution, which' if se else 'no interface'} "
+                       f"cosim does not support (it runs Co-Simulation and Model Exchange FMUs)")
     depends = _output_dependencies(md)
-    variables = {mv.name: _variable_from(mv, fmi_version, depends) for mv in md.modelVariables}
-    cs = md.coSimulation
-    token = md.guid if fmi_version == 2 else md.instantiationToken
-    step = md.defaultExperiment.stepSize if md.defaultExperiment else None
+    by_vr = {mv.valueReference: mv for mv in md.modelVariables}
+    model_variables = {mv.name: _model_variable(mv, fmi_version, depends, by_vr) for mv in md.modelVariables}
+    token = md.guid if fmi_version < 3 else md.instantiationToken
+    experiment = md.defaultExperiment
+
+    def number(value):
+        return float(value) if value not in (None, "") else None
+
+    enumerations = {}
+    for t in md.typeDefinitions:
+        items = getattr(t, "items", None)
+        if items:
+            enumerations[t.name] = {item.name: int(item.value) for item in items}
+    interface = cs or me
     return FMUInfo(
         path=path,
         fmi_version=fmi_version,
         model_name=md.modelName,
-        model_identifier=cs.modelIdentifier,
+        model_identifier=interface.modelIdentifier,
         token=token or "",
         description=md.description or "",
         generation_tool=md.generationTool or "",
-        can_get_set_state=bool(cs.canGetAndSetFMUstate),
-        has_model_exchange=md.modelExchange is not None,
-        variables=variables,
+        can_get_set_state=bool(getattr(cs, "canGetAndSetFMUstate", False)) if cs else False,
+        has_model_exchange=me is not None,
+        variables=Layout(model_variables).variables,
         value_references={mv.name: mv.valueReference for mv in md.modelVariables},
-        fmi3_types={mv.name: mv.type for mv in md.modelVariables} if fmi_version == 3 else {},
-        default_step=float(step) if step is not None else None,
+        fmi3_types={name: mv.fmi_type for name, mv in model_variables.items()},
+        default_step=number(experiment.stepSize) if experiment else None,
         sha256=sha256_of(path),
         validation_problems=findings,
         log_categories=tuple(c.name for c in md.logCategories),
+        model_variables=model_variables,
+        has_co_simulation=cs is not None,
+        me_model_identifier=me.modelIdentifier if me is not None else None,
+        me_can_get_set_state=bool(getattr(me, "canGetAndSetFMUstate", False)) if me else False,
+        default_start=number(experiment.startTime) if experiment else None,
+        default_stop=number(experiment.stopTime) if experiment else None,
+        default_tolerance=number(experiment.tolerance) if experiment else None,
+        enumerations=enumerations,
+        event_indicators=int(md.numberOfEventIndicators or 0),
+        continuous_states=int(md.numberOfContinuousStates or 0),
+        needs_completed_integrator_step=bool(getattr(me, "needsCompletedIntegratorStep", True)) if me else True,
+        can_handle_variable_step=bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)) if cs else True,
+        instantiate_once_per_process=bool(getattr(interface, "canBeInstantiatedOnlyOncePerProcess", False)),
+        unsupported=_unsupported(md, fmi_version, model_variables),
     )

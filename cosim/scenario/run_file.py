@@ -179,9 +179,9 @@ def _connection(reader: DocumentReader, node: Any, path: str, line: int | None) 
     for key, value in (("from", source), ("to", target)):
         if value is not None and "." not in value:
             reader.add(join(path, key), node.line_of(key), f"'{value}' is not of the form participant.variable")
-    convert = reader.string(node, "convert", path, choices=("auto",))
+    convert = reader.string(node, "convert", path, choices=("auto", "real", "integer", "boolean"))
     explicit = [k for k in ("scale", "offset") if k in node]
-    if convert and explicit:
+    if convert == "auto" and explicit:
         reader.add(join(path, "convert"), node.line_of("convert"),
                    f"convert: auto takes the conversion from the units; remove {' and '.join(explicit)} or convert")
     return ConnectionSpec(path, source or "", target or "",

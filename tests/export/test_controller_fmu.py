@@ -63,7 +63,7 @@ def test_controller_fmu_has_the_participants_interface(mpc_fmu):
     config = controllers.spec("longitudinal_mpc").config_cls()
     fields = {f for f in config.__dataclass_fields__}
     assert set(params) == fields
-    assert params["ny"].type == "Integer" and params["ny"].start == str(config.ny)
+    assert params["ny"].type == "Integer" and params["ny"].start == config.ny  # typed start values
     assert params["sample_period"].type == "Real" and params["sample_period"].start == config.sample_period
     assert params["polish"].type == "Boolean"
     assert params["weights"].type == "String" and params["weights"].start == "adaptive"
@@ -77,7 +77,7 @@ def test_export_controller_cli_bakes_start_values_and_reports_bad_input(tmp_path
     assert main(["export-controller", "longitudinal_mpc", str(out), "--set", "ny=25",
                  "--set", "weights=fixed"]) == 0
     info = read_fmu_info(out)
-    assert info.variables["ny"].start == "25" and info.variables["weights"].start == "fixed"
+    assert info.variables["ny"].start == 25 and info.variables["weights"].start == "fixed"
     assert main(["export-controller", "longitudinl_mpc", str(tmp_path / "x.fmu")]) == 1
     assert "did you mean 'longitudinal_mpc'" in capsys.readouterr().err
     assert main(["export-controller", "longitudinal_mpc", str(tmp_path / "x.fmu"), "--set", "ny=abc"]) == 1

@@ -117,9 +117,11 @@ def test_unknown_parameter_has_did_you_mean(built_fmus):
 
 def test_parameter_that_is_an_output_or_of_wrong_type(built_fmus):
     found = problems(run_file(built_fmus["VehicleLongitudinal"], ", v: 3.0, m: heavy"))
-    assert any("parameters.v: VehicleLongitudinal.fmu: 'v' has causality 'output' and cannot be set" in p
+    # the FMI rule that forbids it: an output with initial 'calculated' (FMI 2.0 section 2.2.7)
+    assert any("parameters.v: VehicleLongitudinal.fmu: 'v' cannot be set: it has causality 'output', "
+               "variability 'continuous' and initial 'calculated'; FMI 2.0 lets a variable be set" in p
                for p in found), found
-    assert any("parameters.m: VehicleLongitudinal.fmu: 'm' is Real; expected a number, got 'heavy'" in p
+    assert any("parameters.m: VehicleLongitudinal.fmu: 'm' is Float64; expected a number, got 'heavy'" in p
                for p in found), found
 
 
@@ -130,7 +132,7 @@ def test_integer_parameter_rejects_a_fraction(built_fmus):
           actuator: {{fmu: "{built_fmus['StepperActuator']}", parameters: {{microsteps: 2.5}}}}
         """)
     found = problems(text)
-    assert any("'microsteps' is Integer; expected an integer, got 2.5" in p for p in found), found
+    assert any("'microsteps' is Int32; expected an integer, got 2.5" in p for p in found), found
 
 
 def test_unit_mismatch_between_source_and_fmu_input(built_fmus):
