@@ -84,7 +84,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"cosim run: {meta['steps_completed']} of {meta['steps_total']} steps done; "
               f"results so far in {out}", file=sys.stderr)
         return 1
-    if not args.quiet:
+    if meta.get("termination"):
+        print(f"cosim run: {meta['termination']['message']}: the run ended there after "
+              f"{meta['steps_completed']} of {meta['steps_total']} steps -> {out}/", file=sys.stderr)
+    elif not args.quiet:
         print(f"{system.spec.name}: {meta['steps_total']} steps in {meta['wall_time_s']:.3f} s -> {out}/")
     return 0
 

@@ -199,8 +199,10 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
         raise
     finally:
         bar.close()
+        termination = execution.termination
         metadata.update(
-            status="ok" if error is None else ("interrupted" if interrupted else "failed"),
+            status=("terminated" if termination is not None else "ok") if error is None
+            else ("interrupted" if interrupted else "failed"),
             wall_time_s=round(_time.perf_counter() - wall, 6),
             initialize_time_s=round(execution.initialize_seconds, 6),
             step_time_s=round(max(execution.run_seconds - execution.initialize_seconds, 0.0), 6),
@@ -211,6 +213,9 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
         )
         if error is not None:
             metadata["error"] = _error_record(error)
+        if termination is not None:
+            metadata["termination"] = {"participant": termination.participant, "function": termination.function,
+                                       "time": termination.time, "message": str(termination)}
         if out is not None:
             _write_json(out / "run.json", metadata)
     frame = recorder.frame()

@@ -35,14 +35,15 @@ class SignalSpec:
     path: str
     profile: str
     times: tuple[float, ...] = ()
-    values: tuple[float, ...] = ()
-    value: float | None = None
+    values: tuple = ()  # numbers for a Real signal; booleans, integers, strings for the others
+    value: Any = None
     file: Path | None = None
     column: str | None = None
     time_column: str = "time"
-    interpolation: str = "linear"
+    interpolation: str | None = "linear"  # None (csv): linear for a continuous Real input, else step
     unit: str = ""
     description: str = ""
+    type: str | None = None  # FMI type; None: the type of the input it drives (else Float64)
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,8 @@ class ParticipantSpec:
     logging: bool = False
     ssp: Path | None = None  # kind ssp: the archive (expanded by cosim.ssp before the build)
     ssp_prefix: str | None = None  # participant name prefix of its components (default: name_)
+    interface: str | None = None  # fmu: co-simulation | model-exchange (None: Co-Simulation if offered)
+    tolerance: float | None = None  # fmu: relative tolerance (default: the FMU's DefaultExperiment)
 
 
 @dataclass(frozen=True)

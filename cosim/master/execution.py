@@ -87,19 +87,29 @@ class Execution:
         for manipulator in self.manipulators:
             manipulator.step_commencing(k, t)
         self.algorithm.do_step(k, t)
-        self.step_count = k + 1
         t_next = self.time_of(k + 1)
+        request = self.termination
+        if request is not None and request.time < t_next - 1e-9 * max(1.0, abs(t_next)):
+            return  # a participant stopped inside this step: the step is not complete, nothing to record
+        self.step_count = k + 1
         for observer in self.observers:
             observer.step_complete(k + 1, t_next)
 
+    @property
+    def termination(self):
+        """The request of a participant to end the simulation (:class:`TerminationRequested`),
+        or None: the run then stopped after the macro step in which it was made."""
+        return getattr(self.algorithm, "termination", None)
+
     def run(self, progress: Callable[[int], None] | None = None) -> None:
-        """Initialise, step to the stop time, terminate; observers always hear the end."""
+        """Initialise, step to the stop time (or until a participant asks to terminate), terminate;
+        observers always hear the end."""
         error: BaseException | None = None
         started = time.perf_counter()
         try:
             self.initialize()
             self.initialize_seconds = time.perf_counter() - started
-            while self.step_count < self.total_steps:
+            while self.step_count < self.total_steps and self.termination is None:
                 self.step()
                 if progress is not None:
                     progress(self.step_count)

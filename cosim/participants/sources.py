@@ -9,6 +9,12 @@ profiles are
 * ``constant``: one value;
 * ``csv``: a column of a CSV table over a time column, interpolated ``linear`` or ``step``.
 
+Times must not decrease. A repeated time is a step at that instant, as the FMI Cross-Check rules
+write one in an input file: before it the signal has the left value (the limit of the
+interpolation), from it on the right value (the last sample at that time). Real signals
+interpolate as their profile says; signals of every other type (integers, booleans,
+enumerations, strings) hold their last sample (:class:`HeldProfile`), with exact values.
+
 Sources have no inputs, so nothing depends on them within a time instant; after ``do_step(t, h)``
 their outputs hold the values at ``t + h``.
 """
@@ -31,7 +37,8 @@ Interpolation = Literal["linear", "step"]
 
 @dataclass(frozen=True)
 class Profile:
-    """A scalar function of time given by breakpoints: ``times`` [s] strictly increasing."""
+    """A Real function of time given by breakpoints: ``times`` [s] non-decreasing (a repeated time
+    is a step: the left value before it, the right one from it on)."""
 
     times: np.ndarray
     values: np.ndarray
@@ -43,8 +50,8 @@ class Profile:
         if times.ndim != 1 or times.shape != values.shape or times.size == 0:
             raise ValueError(f"times and values must be non-empty lists of equal length "
                              f"(got {times.size} times and {values.size} values)")
-        if np.any(np.diff(times) <= 0):
-            raise ValueError("times must be strictly increasing")
+        if np.any(np.diff(times) < 0):
+            raise ValueError("times must not decrease (a repeated time is a step at that instant)")
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values))):
             raise ValueError("times and values must be finite numbers")
         object.__setattr__(self, "times", times)
@@ -66,18 +73,67 @@ class Profile:
         return values[i - 1] + (values[i] - values[i - 1]) * ((t - t0) / (t1 - t0))
 
 
+@dataclass(frozen=True)
+class HeldProfile:
+    """A value of any type held from each breakpoint on (right-continuous), exact: for integers,
+    booleans, enumerations and strings. ``times`` [s] non-decreasing; before the first
+    breakpoint the first value holds."""
+
+    times: tuple[float, ...]
+    values: tuple
+
+    def __post_init__(self):
+        times = [float(t) for t in self.times]
+        if not times or len(times) != len(self.values):
+            raise ValueError(f"times and values must be non-empty lists of equal length "
+                             f"(got {len(times)} times and {len(self.values)} values)")
+        if any(b < a for a, b in zip(times, times[1:])) or not all(np.isfinite(times)):
+            raise ValueError("times must be finite and must not decrease (a repeated time is a step at that instant)")
+        object.__setattr__(self, "times", tuple(times))
+        object.__setattr__(self, "values", tuple(self.values))
+
+    def __call__(self, t: float):
+        i = bisect.bisect_right(self.times, t)
+        return self.values[max(i - 1, 0)]
+
+
 def constant(value: float) -> Profile:
     """A profile that is ``value`` at all times."""
     return Profile(np.array([0.0]), np.array([float(value)]), "step")
 
 
+def typed_values(values, fmi_type: str, where: str) -> tuple:
+    """``values`` as exact values of ``fmi_type`` (booleans also from 0 / 1 and "true" / "false",
+    as the FMI Cross-Check's input files write them); ValueError naming ``where`` otherwise."""
+    from cosim.master.values import FMI_TYPES, exact_value, value_problem
+
+    kind = FMI_TYPES[fmi_type].kind
+    result = []
+    for i, value in enumerate(values):
+        if hasattr(value, "item"):  # a numpy scalar
+            value = value.item()
+        if kind == "Boolean" and not isinstance(value, bool):
+            text = str(value).strip().lower()
+            if text in ("0", "1", "0.0", "1.0", "true", "false"):
+                value = text in ("1", "1.0", "true")
+        problem = value_problem(fmi_type, value)
+        if problem:
+            raise ValueError(f"{where}: value {i + 1}: {problem} ({fmi_type})")
+        result.append(exact_value(fmi_type, value))
+    return tuple(result)
+
+
 def read_csv_profile(path: Path, column: str, time_column: str = "time",
-                     interpolation: Interpolation = "linear") -> Profile:
-    """Read one column of a CSV table as a profile; ValueError naming the file on problems."""
+                     interpolation: Interpolation = "linear", fmi_type: str = "Float64"):
+    """Read one column of a CSV table as a profile of ``fmi_type`` (a :class:`Profile` for Real
+    types, else a :class:`HeldProfile`); ValueError naming the file on problems."""
     import pandas as pd
 
+    from cosim.master.values import FMI_TYPES
+
+    real = FMI_TYPES[fmi_type].kind == "Real"
     try:
-        table = pd.read_csv(path)
+        table = pd.read_csv(path, keep_default_na=real, dtype=None if real else {column: object})
     except FileNotFoundError:
         raise ValueError(f"CSV file not found: {path}") from None
     except Exception as exc:
@@ -86,41 +142,71 @@ def read_csv_profile(path: Path, column: str, time_column: str = "time",
         if name not in table.columns:
             raise ValueError(f"{path} has no column '{name}' (columns: {', '.join(map(str, table.columns))})")
     try:
-        return Profile(table[time_column].to_numpy(float), table[column].to_numpy(float), interpolation)
+        times = table[time_column].to_numpy(float)
+        if real:
+            return Profile(times, table[column].to_numpy(float), interpolation)
+        raw = [_exact_text(v, FMI_TYPES[fmi_type].kind) for v in table[column].tolist()]
+        return HeldProfile(tuple(times), typed_values(raw, fmi_type, f"{path}: column '{column}'"))
     except ValueError as exc:
         raise ValueError(f"{path}: column '{column}' over '{time_column}': {exc}") from exc
 
 
+def _exact_text(value, kind: str):
+    """A CSV field read as text: an integer exactly (int('18446744073709551615')), others as they are."""
+    if kind in ("Integer", "Enumeration") and isinstance(value, str):
+        text = value.strip()
+        try:
+            return int(text)
+        except ValueError:
+            try:
+                number = float(text)
+            except ValueError:
+                return text
+            return int(number) if number.is_integer() else number
+    return value
+
+
 class SourceParticipant:
-    """Outputs given as functions of time (:class:`Profile`), one output per signal."""
+    """Outputs given as functions of time (:class:`Profile`, :class:`HeldProfile`), one output per
+    signal; ``types`` gives a signal's FMI type (default Float64)."""
 
     outputs_always_finite = True  # profiles are checked finite on construction
 
-    def __init__(self, name: str, profiles: Mapping[str, Profile],
-                 units: Mapping[str, str] | None = None, descriptions: Mapping[str, str] | None = None):
+    def __init__(self, name: str, profiles: Mapping[str, Profile | HeldProfile],
+                 units: Mapping[str, str] | None = None, descriptions: Mapping[str, str] | None = None,
+                 types: Mapping[str, str] | None = None):
+        from cosim.master.values import FMI_TYPES
+
         self.name = name
         self.profiles = dict(profiles)
         units = units or {}
         descriptions = descriptions or {}
+        types = types or {}
         self.inputs: dict[str, Variable] = {}
-        self.outputs = {
-            key: Variable(key, "output", "Real", units.get(key, ""), descriptions.get(key, ""),
-                          start=profile(0.0), variability="continuous", depends_on=())
-            for key, profile in self.profiles.items()
-        }
+        self.outputs = {}
+        for key, profile in self.profiles.items():
+            fmi_type = types.get(key, "Float64")
+            kind = FMI_TYPES[fmi_type].kind
+            self.outputs[key] = Variable(
+                key, "output", kind, units.get(key, ""), descriptions.get(key, ""), start=profile(0.0),
+                variability="continuous" if kind == "Real" and isinstance(profile, Profile) else "discrete",
+                depends_on=(), fmi_type=fmi_type)
         self.buffers = Buffers([], [])
-        self._exposed: list[Profile] = []
+        self._exposed: list[tuple[Profile | HeldProfile, str, int]] = []
 
     def expose(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
         if inputs:
             raise ValueError(f"source '{self.name}' has no inputs")
-        self.buffers = Buffers([], outputs)
-        self._exposed = [self.profiles[n] for n in outputs]
+        self.buffers = Buffers([], outputs, output_kinds={n: self.outputs[n].type for n in outputs})
+        self._exposed = [(self.profiles[n], *self.buffers.output_slot(n)) for n in outputs]
 
     def _evaluate(self, t: float) -> None:
-        out = self.buffers.outputs
-        for i, profile in enumerate(self._exposed):
-            out[i] = profile(t)
+        real, values = self.buffers.outputs, self.buffers.output_values
+        for profile, lane, index in self._exposed:
+            if lane == "real":
+                real[index] = profile(t)
+            else:
+                values[index] = profile(t)
 
     def setup(self, start_time: float, stop_time: float | None) -> None:
         self._evaluate(start_time)

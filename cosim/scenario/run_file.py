@@ -38,7 +38,7 @@ from cosim.description.run import (
     TimeSpec,
 )
 from cosim.documents.loader import LineDict, load_yaml, parse_yaml
-from cosim.documents.reader import DocumentReader, join
+from cosim.documents.reader import DocumentReader, describe, join
 
 
 def _parameters(reader: DocumentReader, node: LineDict, path: str) -> dict[str, Any]:
@@ -59,10 +59,25 @@ def _parameters(reader: DocumentReader, node: LineDict, path: str) -> dict[str, 
     return result
 
 
+SIGNAL_TYPES = ("Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64",
+                "Boolean", "String", "Enumeration", "Real", "Integer")
+
+
+def _scalar_list(reader: DocumentReader, node: LineDict, key: str, path: str, numeric: bool) -> list | None:
+    """A list of numbers (a Real signal) or of scalars (booleans, integers, strings)."""
+    if numeric:
+        return reader.number_list(node, key, path)
+    value = node.get(key)
+    if not isinstance(value, list) or any(isinstance(v, (dict, list)) or v is None for v in value):
+        reader.add(join(path, key), node.line_of(key), f"expected a list of values, got {describe(value)}")
+        return None
+    return list(value)
+
+
 def _signal(reader: DocumentReader, name: str, node: Any, path: str, line: int | None, base: Path) -> SignalSpec | None:
     if isinstance(node, (int, float)) and not isinstance(node, bool):
         return SignalSpec(name, path, "constant", value=float(node))
-    common = ("unit", "description")
+    common = ("unit", "description", "type")
     node = reader.mapping(node, path, line, required=("profile",),
                           optional=("times", "values", "value", "file", "column", "time_column",
                                     "interpolation", *common))
@@ -71,24 +86,36 @@ def _signal(reader: DocumentReader, name: str, node: Any, path: str, line: int |
     profile = reader.string(node, "profile", path, choices=PROFILE_KINDS)
     unit = reader.string(node, "unit", path, default="")
     description = reader.string(node, "description", path, default="")
-    spec = dict(name=name, path=path, profile=profile or "constant", unit=unit, description=description)
+    vtype = reader.string(node, "type", path, choices=SIGNAL_TYPES)
+    vtype = {"Real": "Float64", "Integer": "Int32"}.get(vtype, vtype)
+    numeric = vtype is None or vtype in ("Float64", "Float32")
+    spec = dict(name=name, path=path, profile=profile or "constant", unit=unit, description=description, type=vtype)
     if profile in ("piecewise_linear", "step"):
         for key in ("times", "values"):
             if key not in node:
                 reader.add(path, node.line, f"profile '{profile}' needs '{key}'")
         times = reader.number_list(node, "times", path) or []
-        values = reader.number_list(node, "values", path) or []
+        values = (_scalar_list(reader, node, "values", path, numeric) if "values" in node else None) or []
         if times and values and len(times) != len(values):
             reader.add(join(path, "values"), node.line_of("values"),
                        f"has {len(values)} entries but times has {len(times)}")
-        elif times and any(b <= a for a, b in zip(times, times[1:])):
-            reader.add(join(path, "times"), node.line_of("times"), "must be strictly increasing")
+        elif times and any(b < a for a, b in zip(times, times[1:])):
+            reader.add(join(path, "times"), node.line_of("times"),
+                       "must not decrease (a repeated time is a step at that instant)")
+        if profile == "piecewise_linear" and not numeric:
+            reader.add(join(path, "profile"), node.line_of("profile"),
+                       f"a {vtype} signal holds its values: use profile 'step'")
         return SignalSpec(**spec, times=tuple(times), values=tuple(values),
                           interpolation="linear" if profile == "piecewise_linear" else "step")
     if profile == "constant":
         if "value" not in node:
             reader.add(path, node.line, "profile 'constant' needs 'value'")
-        return SignalSpec(**spec, value=reader.number(node, "value", path, default=0.0))
+        if numeric:
+            return SignalSpec(**spec, value=reader.number(node, "value", path, default=0.0))
+        value = node.get("value")
+        if isinstance(value, (dict, list)) or value is None:
+            reader.add(join(path, "value"), node.line_of("value"), f"expected a value, got {describe(value)}")
+        return SignalSpec(**spec, value=value)
     if profile == "csv":
         for key in ("file", "column"):
             if key not in node:
@@ -97,7 +124,7 @@ def _signal(reader: DocumentReader, name: str, node: Any, path: str, line: int |
         return SignalSpec(**spec, file=Path(os.path.normpath(base / file)) if file else None,
                           column=reader.string(node, "column", path),
                           time_column=reader.string(node, "time_column", path, default="time"),
-                          interpolation=reader.string(node, "interpolation", path, default="linear",
+                          interpolation=reader.string(node, "interpolation", path, default=None,
                                                       choices=("linear", "step")))
     return None
 
@@ -109,7 +136,7 @@ def _participant(reader: DocumentReader, name: Any, node: Any, path: str, line: 
     kinds = [k for k in ("fmu", "controller", "source", "ssp") if isinstance(node, dict) and k in node]
     node = reader.mapping(node, path, line, optional=(
         "fmu", "controller", "source", "ssp", "prefix", "parameters", "step", "role", "requires", "logging",
-        "description"))
+        "description", "interface", "tolerance"))
     if node is None:
         return None
     if len(kinds) != 1:
@@ -131,9 +158,12 @@ def _participant(reader: DocumentReader, name: Any, node: Any, path: str, line: 
         step=reader.number(node, "step", path, positive=True), role=reader.string(node, "role", path),
         requires_inputs=tuple(requires_inputs), requires_outputs=tuple(requires_outputs),
         logging=bool(reader.boolean(node, "logging", path, default=False)))
-    if kind != "fmu" and "logging" in node:
-        reader.add(join(path, "logging"), node.line_of("logging"), "logging applies to FMU participants only")
+    for key in ("logging", "interface", "tolerance"):
+        if kind != "fmu" and key in node:
+            reader.add(join(path, key), node.line_of(key), f"{key} applies to FMU participants only")
     if kind == "fmu":
+        spec["interface"] = reader.string(node, "interface", path, choices=("co-simulation", "model-exchange"))
+        spec["tolerance"] = reader.number(node, "tolerance", path, positive=True)
         fmu = reader.string(node, "fmu", path)
         if fmu is not None and not fmu.strip():
             reader.add(join(path, "fmu"), node.line_of("fmu"), "expected the path of an .fmu file, got an empty string")

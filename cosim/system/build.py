@@ -9,18 +9,17 @@ file, line and key path and raised at once as one :class:`cosim.errors.ConfigErr
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-from cosim.description.run import ParticipantSpec, RunSpec, SignalSpec
+from cosim.description.run import ParticipantSpec, RunSpec
 from cosim.documents.reader import DocumentReader, join
-from cosim.errors import ConfigError, FMUError, Problem, did_you_mean
+from cosim.errors import ConfigError, Problem, did_you_mean
 from cosim.master.connections import Connection, Endpoint, check_connections
 from cosim.master.roles import ROLES, Role, interface_problems
 from cosim.master.time import step_ratio, to_ticks
-from cosim.participants.fmu import FMUParticipant, check_start_value
-from cosim.participants.fmu_archive import FMUInfo, read_fmu_info
-from cosim.participants.sources import Profile, SourceParticipant, read_csv_profile
+from cosim.participants.fmu_archive import FMUInfo
+from cosim.system.participant_builders import build_controller, build_fmu, build_source
 
 
 @dataclass
@@ -45,85 +44,6 @@ class _Collector(DocumentReader):
 
     def add(self, path: str, message: str, source: str | None = None) -> None:
         self.problems.append(Problem(source or self.file, self.line(path), path, message))
-
-
-def _profile(signal: SignalSpec) -> Profile:
-    if signal.profile == "constant":
-        from cosim.participants.sources import constant
-
-        return constant(signal.value if signal.value is not None else 0.0)
-    if signal.profile == "csv":
-        return read_csv_profile(signal.file, signal.column, signal.time_column, signal.interpolation)
-    return Profile(signal.times, signal.values, signal.interpolation)
-
-
-def _build_source(spec: ParticipantSpec, out: _Collector) -> SourceParticipant | None:
-    profiles, units, descriptions = {}, {}, {}
-    for signal in spec.signals:
-        try:
-            profiles[signal.name] = _profile(signal)
-        except ValueError as exc:
-            out.add(signal.path, str(exc))
-            continue
-        units[signal.name] = signal.unit
-        descriptions[signal.name] = signal.description
-    if len(profiles) != len(spec.signals):
-        return None
-    return SourceParticipant(spec.name, profiles, units, descriptions)
-
-
-def _build_fmu(spec: ParticipantSpec, out: _Collector, infos: dict[str, FMUInfo]) -> FMUParticipant | None:
-    try:
-        info = read_fmu_info(spec.fmu)
-    except FMUError as exc:
-        out.add(join(spec.path, "fmu"), str(exc))
-        return None
-    infos[spec.name] = info
-    bad = False
-    for name, value in spec.parameters.items():
-        variable = info.variables.get(name)
-        if variable is None:
-            settable = [v.name for v in info.variables.values() if v.causality in ("parameter", "input")]
-            hint = did_you_mean(name, settable)
-            out.add(join(join(spec.path, "parameters"), name),
-                    f"{info.path.name} has no variable '{name}'{hint}")
-            bad = True
-            continue
-        message = check_start_value(variable, value)
-        if message:
-            out.add(join(join(spec.path, "parameters"), name), f"{info.path.name}: {message}")
-            bad = True
-    if bad:
-        return None
-    return FMUParticipant(spec.name, spec.fmu, spec.parameters, logging_on=spec.logging, info=info)
-
-
-def _build_controller(spec: ParticipantSpec, out: _Collector):
-    import controllers
-    from controllers.base import ParameterError
-    from cosim.participants.controller import ControllerParticipant
-
-    try:
-        registered = controllers.spec(spec.controller)
-    except KeyError as exc:
-        out.add(join(spec.path, "controller"), exc.args[0])
-        return None
-    try:
-        config = controllers.make_config(registered.config_cls, spec.parameters)
-    except ParameterError as exc:
-        message = str(exc)
-        key = next((k for k in spec.parameters if f"'{k}'" in message), None)
-        out.add(join(join(spec.path, "parameters"), key) if key else join(spec.path, "parameters"), message)
-        return None
-    except (ValueError, TypeError) as exc:
-        out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
-        return None
-    try:
-        controller = registered.factory(config)
-    except (ValueError, TypeError) as exc:
-        out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
-        return None
-    return ControllerParticipant(spec.name, controller, spec.controller)
 
 
 def _time_grid(spec: RunSpec, out: _Collector) -> tuple[int | None, int | None]:
@@ -214,8 +134,11 @@ def _record_list(spec: RunSpec, participants: dict[str, Any], out: _Collector) -
                     if not dot else f"no participant named '{name}'")
             continue
         outputs = participants[name].outputs
+        array = getattr(participants[name], "arrays", {}).get(variable)
         if variable == "*":
             result.extend(f"{name}.{v}" for v in outputs if f"{name}.{v}" not in result)
+        elif array is not None and array[0] in outputs:  # a whole array: every element
+            result.extend(f"{name}.{e}" for e in array if f"{name}.{e}" not in result)
         elif variable in outputs:
             if item not in result:
                 result.append(item)
@@ -223,6 +146,59 @@ def _record_list(spec: RunSpec, participants: dict[str, Any], out: _Collector) -
             hint = did_you_mean(variable, list(outputs))
             out.add(path, f"participant '{name}' has no output '{variable}'{hint}")
     return result
+
+
+def _driven_inputs(spec: RunSpec, source: ParticipantSpec, built: dict[str, Any]) -> dict[str, Any]:
+    """Signal name -> the input Variable that a connection from it drives (built participants)."""
+    driven = {}
+    for cspec in spec.connections:
+        try:
+            a, b = Endpoint.parse(cspec.source), Endpoint.parse(cspec.target)
+        except ValueError:
+            continue
+        target = built.get(b.participant)
+        if a.participant == source.name and target is not None and b.variable in target.inputs:
+            driven.setdefault(a.variable, target.inputs[b.variable])
+    return driven
+
+
+def _build_participants(spec: RunSpec, out: _Collector, infos: dict[str, FMUInfo]) -> dict[str, Any]:
+    """Every participant in declaration order; sources last, once the inputs they drive are known."""
+    built: dict[str, Any] = {}
+    for pspec in spec.participants:
+        if pspec.name in spec.broken or pspec.kind == "source":
+            continue
+        participant = build_fmu(pspec, out, infos) if pspec.kind == "fmu" else build_controller(pspec, out)
+        if participant is not None:
+            built[pspec.name] = participant
+    for pspec in spec.participants:
+        if pspec.kind == "source" and pspec.name not in spec.broken:
+            participant = build_source(pspec, out, _driven_inputs(spec, pspec, built))
+            if participant is not None:
+                built[pspec.name] = participant
+    return {p.name: built[p.name] for p in spec.participants if p.name in built}
+
+
+def _expand_arrays(participants: dict[str, Any], connections: list[Connection], paths: list[str],
+                   out: _Collector) -> tuple[list[Connection], list[str]]:
+    """A connection between two whole arrays of equal shape becomes one per element."""
+    result, result_paths = [], []
+    for c, path in zip(connections, paths):
+        ends = [(e, getattr(participants.get(e.participant), "arrays", {}).get(e.variable)) for e in (c.source, c.target)]
+        (source, source_elements), (target, target_elements) = ends
+        if source_elements is None and target_elements is None:
+            result.append(c)
+            result_paths.append(path)
+            continue
+        if source_elements is None or target_elements is None or len(source_elements) != len(target_elements):
+            sizes = [f"{e} has {len(x) if x is not None else 'no'} elements" for e, x in ends]
+            out.add(path, f"an array connects element-wise to an array of the same size: {' but '.join(sizes)} "
+                          f"(connect elements such as {source}[1] instead)")
+            continue
+        for a, b in zip(source_elements, target_elements):
+            result.append(replace(c, source=Endpoint(source.participant, a), target=Endpoint(target.participant, b)))
+            result_paths.append(path)
+    return result, result_paths
 
 
 def build_system(spec: RunSpec) -> System:
@@ -233,23 +209,13 @@ def build_system(spec: RunSpec) -> System:
         spec = expand_ssp_participants(spec)  # ssp: participants -> their FMUs and connections
     out = _Collector(spec)
     base, span = _time_grid(spec, out)  # None: the time grid has a problem (reported)
-    participants: dict[str, Any] = {}
-    decimation: dict[str, int] = {}
     infos: dict[str, FMUInfo] = {}
+    participants = _build_participants(spec, out, infos)
+    decimation: dict[str, int] = {}
     for pspec in spec.participants:
-        if pspec.name in spec.broken:
-            continue
-        if pspec.kind == "fmu":
-            participant = _build_fmu(pspec, out, infos)
-        elif pspec.kind == "controller":
-            participant = _build_controller(pspec, out)
-        else:
-            participant = _build_source(pspec, out)
-        if participant is None:
-            continue
-        participants[pspec.name] = participant
-        decimation[pspec.name] = _decimation(pspec, participant, base, out, span)
-        _role_problems(pspec, participant, out)
+        if pspec.name in participants:
+            decimation[pspec.name] = _decimation(pspec, participants[pspec.name], base, out, span)
+            _role_problems(pspec, participants[pspec.name], out)
 
     declared = {p.name for p in spec.participants} | set(spec.broken)
     connections = []
@@ -263,6 +229,7 @@ def build_system(spec: RunSpec) -> System:
             continue  # that participant already has a problem of its own
         connections.append(Connection(source, target, cspec.scale, cspec.offset, cspec.convert, cspec.explicit))
         connection_paths.append(cspec.path)
+    connections, connection_paths = _expand_arrays(participants, connections, connection_paths, out)
     resolved, problems = check_connections(participants, connections)
     for problem in problems:
         path = connection_paths[problem.index]

@@ -32,13 +32,15 @@ def _override_source(spec: ParticipantSpec, values: Mapping[str, Any], problems:
         if name not in signals:
             hint = did_you_mean(name, list(signals))
             problems.append(Problem("--set", None, f"{spec.name}.{name}", f"source '{spec.name}' has no signal '{name}'{hint}"))
-        elif isinstance(value, bool) or not isinstance(value, (int, float)):
+        elif isinstance(value, (dict, list)) or value is None:
             problems.append(Problem("--set", None, f"{spec.name}.{name}",
-                                    f"a source signal can be set to a constant number, not {value!r}"))
+                                    f"a source signal can be set to a constant value, not {value!r}"))
         else:
             old = signals[name]
-            signals[name] = SignalSpec(old.name, old.path, "constant", value=float(value), unit=old.unit,
-                                       description=old.description)
+            numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+            signals[name] = SignalSpec(old.name, old.path, "constant", value=float(value) if numeric and old.type
+                                       in (None, "Float64", "Float32") else value, unit=old.unit,
+                                       description=old.description, type=old.type)
     return replace(spec, signals=tuple(signals.values()))
 
 

@@ -100,7 +100,12 @@ def test_source_times_must_increase_and_match_values():
     found = problems(GOOD.replace("times: [0, 0.5], values: [1, 2]", "times: [0.5, 0], values: [1, 2, 3]"))
     assert any("v_ref.values: has 3 entries but times has 2" in p for p in found), found
     found = problems(GOOD.replace("times: [0, 0.5]", "times: [0.5, 0]"))
-    assert any("v_ref.times: must be strictly increasing" in p for p in found), found
+    assert any("v_ref.times: must not decrease (a repeated time is a step at that instant)" in p for p in found), found
+    # a repeated time is a step (FMI Cross-Check rules), not an error
+    stepped = build_system(parse_run_text(GOOD.replace("times: [0, 0.5], values: [1, 2]",
+                                                       "times: [0, 0.5, 0.5], values: [1, 2, 3]"), "x.yaml"))
+    profile = stepped.participants["road"].profiles["v_ref"]
+    assert (profile(0.25), profile(0.5 - 1e-12), profile(0.5), profile(1.0)) == (1.0, 1.0, 3.0, 3.0)  # step: the last sample at 0.5 holds from 0.5 on
 
 
 def test_csv_source_reports_missing_file_and_column(tmp_path):

@@ -1,0 +1,136 @@
+"""Build one participant from its description, with every problem reported on its key path.
+
+FMUs (Co-Simulation, or Model Exchange when the run asks for it or the FMU offers nothing else),
+controllers by registered name, and sources, whose signals take the type of the input they drive
+(an Integer input driven from a CSV column holds exact integers).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from cosim.description.run import ParticipantSpec, SignalSpec
+from cosim.documents.reader import DocumentReader, join
+from cosim.errors import FMUError, did_you_mean
+from cosim.master.values import FMI_TYPES
+from cosim.participants.fmu import FMUParticipant, start_value_problems
+from cosim.participants.fmu_archive import FMUInfo, read_fmu_info
+from cosim.participants.sources import (
+    HeldProfile,
+    Profile,
+    SourceParticipant,
+    read_csv_profile,
+    typed_values,
+)
+
+
+def _profile(signal: SignalSpec, fmi_type: str, interpolation: str) -> Profile | HeldProfile:
+    real = FMI_TYPES[fmi_type].kind == "Real"
+    where = f"signal '{signal.name}'"
+    if signal.profile == "constant":
+        value = signal.value if signal.value is not None else 0.0
+        if real:
+            from cosim.participants.sources import constant
+
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{where}: a {fmi_type} signal needs a number, got {value!r}")
+            return constant(value)
+        return HeldProfile((0.0,), typed_values([value], fmi_type, where))
+    if signal.profile == "csv":
+        return read_csv_profile(signal.file, signal.column, signal.time_column, interpolation, fmi_type)
+    if real:
+        return Profile(signal.times, signal.values, interpolation)
+    return HeldProfile(signal.times, typed_values(signal.values, fmi_type, where))
+
+
+def build_source(spec: ParticipantSpec, out: DocumentReader, driven: Mapping[str, Any]) -> SourceParticipant | None:
+    """``driven``: signal name -> the input :class:`Variable` it drives (its type and variability
+    decide the signal's type and, for CSV, the interpolation: linear only for a continuous Real)."""
+    profiles, units, descriptions, types = {}, {}, {}, {}
+    for signal in spec.signals:
+        target = driven.get(signal.name)
+        fmi_type = signal.type or (target.fmi_type if target is not None else "Float64")
+        continuous = target is None or target.variability == "continuous"
+        interpolation = signal.interpolation or ("linear" if continuous and FMI_TYPES[fmi_type].kind == "Real"
+                                                 else "step")
+        try:
+            profiles[signal.name] = _profile(signal, fmi_type, interpolation)
+        except ValueError as exc:
+            out.add(signal.path, str(exc))
+            continue
+        units[signal.name] = signal.unit
+        descriptions[signal.name] = signal.description
+        types[signal.name] = fmi_type
+    if len(profiles) != len(spec.signals):
+        return None
+    return SourceParticipant(spec.name, profiles, units, descriptions, types)
+
+
+def build_fmu(spec: ParticipantSpec, out: DocumentReader, infos: dict[str, FMUInfo]):
+    """An FMU participant, or None after reporting why it cannot be built."""
+    try:
+        info = read_fmu_info(spec.fmu)
+    except FMUError as exc:
+        out.add(join(spec.path, "fmu"), str(exc))
+        return None
+    infos[spec.name] = info
+    for feature in info.unsupported:
+        out.add(join(spec.path, "fmu"), f"{info.path.name}: not supported: {feature}")
+    interface = spec.interface or ("co-simulation" if info.has_co_simulation else "model-exchange")
+    if interface not in info.interfaces:
+        offered = " and ".join(info.interfaces)
+        out.add(join(spec.path, "interface") if spec.interface else join(spec.path, "fmu"),
+                f"{info.path.name} has no {interface.replace('-', ' ').title()} interface (it offers {offered})")
+        return None
+    bad = bool(info.unsupported)
+    problems = start_value_problems(info, spec.parameters)
+    for name, message in problems.items():
+        if message.startswith("no variable named"):
+            settable = [v.name for v in info.variables.values() if v.causality in ("parameter", "input")]
+            message = f"{info.path.name} has no variable '{name}'{did_you_mean(name, settable)}"
+        else:
+            message = f"{info.path.name}: {message}"
+        out.add(join(join(spec.path, "parameters"), name), message)
+        bad = True
+    if bad:
+        return None
+    if interface == "model-exchange":
+        from cosim.participants.fmu_me import ModelExchangeParticipant
+
+        cls = ModelExchangeParticipant
+    else:
+        cls = FMUParticipant
+    try:
+        return cls(spec.name, spec.fmu, spec.parameters, logging_on=spec.logging, info=info, tolerance=spec.tolerance)
+    except FMUError as exc:
+        out.add(spec.path, str(exc))
+        return None
+
+
+def build_controller(spec: ParticipantSpec, out: DocumentReader):
+    import controllers
+    from controllers.base import ParameterError
+    from cosim.participants.controller import ControllerParticipant
+
+    try:
+        registered = controllers.spec(spec.controller)
+    except KeyError as exc:
+        out.add(join(spec.path, "controller"), exc.args[0])
+        return None
+    try:
+        config = controllers.make_config(registered.config_cls, spec.parameters)
+    except ParameterError as exc:
+        message = str(exc)
+        key = next((k for k in spec.parameters if f"'{k}'" in message), None)
+        out.add(join(join(spec.path, "parameters"), key) if key else join(spec.path, "parameters"), message)
+        return None
+    except (ValueError, TypeError) as exc:
+        out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
+        return None
+    try:
+        controller = registered.factory(config)
+    except (ValueError, TypeError) as exc:
+        out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
+        return None
+    return ControllerParticipant(spec.name, controller, spec.controller)
