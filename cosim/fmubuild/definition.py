@@ -117,6 +117,7 @@ class ModelDefinition:
     event_indicators: tuple[str, ...] = ()  # Float64 variables whose values are the event indicators
     event_update_hook: bool = False
     fmi_versions: tuple[int, ...] = (2, 3)
+    fault_hook: bool = False  # test FMUs: model_fault_overrun (model.h)
 
     @property
     def model_exchange(self) -> bool:

@@ -38,7 +38,8 @@ _VARIABLE_KEYS = {
     "dimensions", "fmi_versions", "declared_type", "max_size",
 }
 _TOP_KEYS = {"name", "description", "kind", "integrator", "default_experiment", "validate_hook", "check_hook",
-             "variables", "interfaces", "enumerations", "event_indicators", "event_update_hook", "fmi_versions"}
+             "variables", "interfaces", "enumerations", "event_indicators", "event_update_hook", "fmi_versions",
+             "fault_hook"}
 _NAME = re.compile(r"^(?:der\([A-Za-z_][A-Za-z0-9_]*\)|[A-Za-z_][A-Za-z0-9_]*)$")
 # Names that cannot be C struct fields (variables.h): C99 keywords and the framework's macros.
 _C_RESERVED = frozenset("""
@@ -141,6 +142,7 @@ def _parse(data: Any, problems: list[str]) -> ModelDefinition | None:
         enumerations=_enumerations(data.get("enumerations", {}), problems),
         event_indicators=indicators,
         event_update_hook=bool(data.get("event_update_hook", False)),
+        fault_hook=bool(data.get("fault_hook", False)),
         fmi_versions=versions,
     )
 

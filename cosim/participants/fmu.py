@@ -61,12 +61,27 @@ def check_start_value(variable: Variable, value: Any, fmi_version: int = 2) -> s
     return None
 
 
+def enumeration_items(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` with an Enumeration's item names (``mode0: Fast``) replaced by their values."""
+    result = dict(values)
+    for name, value in values.items():
+        base = name.split("[")[0]
+        mv = info.model_variables.get(base)
+        if mv is None or mv.fmi_type != "Enumeration":
+            continue
+        items = info.enumerations.get(mv.declared_type or "", {})
+        result[name] = [items.get(v, v) for v in value] if isinstance(value, list) else items.get(value, value)
+    return result
+
+
 def start_value_problems(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, str]:
     """Problems of the start values ``values`` (model variable or element name -> value), by name.
 
     A whole array takes a list (flat or nested, row-major) or one value for every element; an
-    element (``A[1,2]``) takes one value. Structural parameters must be set by their own name.
+    element (``A[1,2]``) takes one value; an Enumeration its value or an item name. Structural
+    parameters must be set by their own name.
     """
+    values = enumeration_items(info, values)
     structural = {k: v for k, v in values.items() if k in info.model_variables
                   and info.model_variables[k].causality == "structuralParameter"}
     problems: dict[str, str] = {}
@@ -118,7 +133,7 @@ class FMUParticipant:
         self.path = Path(path)
         self.info = info or read_fmu_info(self.path)
         self._check_interface()
-        self.start_values = dict(start_values or {})
+        self.start_values = enumeration_items(self.info, start_values or {})
         problems = start_value_problems(self.info, self.start_values)
         if problems:
             raise FMUError(f"participant '{name}' ({self.path.name}): " + "; ".join(problems.values()))

@@ -59,7 +59,7 @@ class Group:
         if self.kind == "String":
             self.values = (ctypes.c_char_p * max(self.n, 1))()
         elif self.kind == "Binary":
-            self.values = (ctypes.c_void_p * max(self.n, 1))()
+            self.values = (ctypes.POINTER(ctypes.c_ubyte) * max(self.n, 1))()
             self.sizes = (ctypes.c_size_t * max(self.n, 1))()
         else:
             self.ctype = c_type(fmi_type, fmi_version)
@@ -88,7 +88,7 @@ class Group:
             return "" if raw is None else raw.decode("utf-8", "replace")
         if self.kind == "Binary":
             pointer, size = self.values[index], self.sizes[index]
-            return b"" if not pointer or not size else ctypes.string_at(pointer, size)
+            return b"" if not pointer or not size else ctypes.string_at(ctypes.cast(pointer, ctypes.c_void_p), size)
         value = self.values[index]
         if self.kind in ("Boolean", "Clock"):
             return value not in (0, False, b"\x00")
@@ -103,9 +103,9 @@ class Group:
             return None
         if self.kind == "Binary":
             data = bytes(value)
-            buffer = ctypes.create_string_buffer(data, len(data) or 1)
+            buffer = (ctypes.c_ubyte * max(len(data), 1)).from_buffer_copy(data or b"\0")
             self._keep.append(buffer)
-            self.values[index] = ctypes.addressof(buffer)
+            self.values[index] = ctypes.cast(buffer, ctypes.POINTER(ctypes.c_ubyte))
             self.sizes[index] = len(data)
             return None
         if self.kind in ("Boolean", "Clock"):

@@ -550,6 +550,14 @@ FmuStatus fmu_get_values(FmuInstance *inst, const char *fn, VarType type, const 
         }
         k += n;
     }
+#if MODEL_HAS_FAULTS
+    {
+        /* A deliberately broken FMU (tests): write past the values the importer gave room for. */
+        size_t extra = 0;
+        for (i = 0; i < nvr; i++) extra += model_fault_overrun(&inst->d.v, vr[i]);
+        for (i = 0; i < extra; i++) memset((char *)values + (k + i) * esize, 0x5A, esize);
+    }
+#endif
     return FMU_OK;
 }
 

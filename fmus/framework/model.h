@@ -59,6 +59,12 @@ void model_step(ModelVariables *m, double time, double h);
 void model_event_update(ModelVariables *m, double time, EventInfo *event);
 #endif
 
+#if MODEL_HAS_FAULTS
+/* Test FMUs only (model.yaml: fault_hook: true): the number of values to write past the end of a
+ * get request that includes value reference vr, to test that importers guard their buffers. */
+size_t model_fault_overrun(const ModelVariables *m, unsigned int vr);
+#endif
+
 #if MODEL_HAS_VALIDATE
 /* Optional (model.yaml: validate_hook: true). Checks that bounds in model.yaml cannot express.
  * Return 0 if the parameters are valid, otherwise write a one-line message naming the parameter

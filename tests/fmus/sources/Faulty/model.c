@@ -9,6 +9,13 @@ void model_initialize(ModelVariables *mv) { mv->integral = 0.0; }
 
 void model_outputs(ModelVariables *mv, double time) {
     mv->y = time >= mv->nan_at - 1e-12 ? NAN : mv->integral;
+    mv->arr[0] = mv->integral;
+    mv->arr[1] = 2.0 * mv->integral;
+    mv->arr[2] = 3.0 * mv->integral;
+}
+
+size_t model_fault_overrun(const ModelVariables *mv, unsigned int vr) {
+    return vr == VR_arr && mv->overrun > 0 ? (size_t)mv->overrun : 0;
 }
 
 void model_step(ModelVariables *mv, double time, double h) {

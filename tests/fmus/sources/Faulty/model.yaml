@@ -1,12 +1,14 @@
 # A deliberately faulty plant on the project's C framework, for the orchestrator's error tests.
 # y integrates u. From fail_at on, doStep returns fmi2Error / fmi3Error (model_check); from nan_at
-# on, y is NaN; from abort_at on, doStep calls abort() and kills the process. Off by default.
+# on, y is NaN; from abort_at on, doStep calls abort() and kills the process; FMI 3.0 getFloat64
+# of the array arr writes `overrun` values past the end of the request. Off by default.
 name: Faulty
 description: >-
   Integrator y' = u that fails on purpose: doStep returns Error from t = fail_at, the output is
   NaN from t = nan_at, doStep calls abort() from t = abort_at (test FMU; not a plant).
 kind: discrete
 check_hook: true
+fault_hook: true
 default_experiment: {start_time: 0, stop_time: 10, step_size: 0.1}
 
 variables:
@@ -23,3 +25,5 @@ variables:
   - {name: nan_at, vr: 21, causality: parameter, start: 1.0e+300, unit: s, description: the output is NaN from this time on}
   - {name: abort_at, vr: 22, causality: parameter, start: 1.0e+300, unit: s, description: doStep calls abort() from this time on}
   - {name: integral, vr: 40, causality: local, variability: discrete, unit: "1", description: Integral of u}
+  - {name: arr, vr: 11, causality: output, variability: discrete, dimensions: [3], fmi_versions: [3], depends: [], description: "[1, 2, 3] times the integral of u"}
+  - {name: overrun, vr: 23, causality: parameter, type: Int32, start: 0, description: "getFloat64 of arr writes this many values past the end (FMI 3.0)"}
