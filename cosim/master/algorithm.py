@@ -191,6 +191,7 @@ class FixedStepAlgorithm:
         self.order = self._order()
         self._warned: set[tuple[str, str]] = set()
         self.termination: TerminationRequested | None = None
+        self.clock: Callable[[int], float] | None = None  # step index -> communication point [s]
 
     # -- plan -----------------------------------------------------------------------------------
 
@@ -356,23 +357,32 @@ class FixedStepAlgorithm:
     def do_step(self, step_index: int, t: float) -> None:
         """Macro step ``step_index``: from ``t = t_k`` to ``t_k + T_s``.
 
+        The step size handed to a participant of step multiple ``n`` is ``t_k+n - t_k``, the
+        difference of the two communication points of the exact (integer) time grid, so that
+        ``t_k + h`` is exactly the next point (a constant ``n T_s`` can be an ulp off it), as fmpy
+        passes it; without a clock (``clock``, set by :class:`Execution`) it is ``n T_s``.
+
         A participant that asks to end the simulation (:class:`TerminationRequested`) ends the run
         after this macro step: the others still take their step, then ``termination`` holds the
         request (the first one, if several ask) and :class:`Execution` stops.
         """
         self._apply(self._snapshot)
-        inputs, after, checked, h = self._inputs, self._after, self._checked, self.base_step
+        inputs, after, checked, h, clock = self._inputs, self._after, self._checked, self.base_step, self.clock
+        sizes: dict[int, float] = {}
         for i, participant, factor in self._steps:
             if step_index % factor:
                 continue
+            step = sizes.get(factor)
+            if step is None:
+                step = sizes[factor] = clock(step_index + factor) - t if clock is not None else h * factor
             participant.set_inputs(inputs[i])
             try:
-                participant.do_step(t, h * factor)
+                participant.do_step(t, step)
             except TerminationRequested as request:
                 self.termination = self.termination or request
             participant.get_outputs()
             if checked[i]:
-                self._check_finite(i, t + h * factor)
+                self._check_finite(i, t + step)
             if i in after:
                 self._apply(after[i])
         for _, (real, values), published, factor in self._pending:

@@ -58,6 +58,7 @@ class Execution:
             raise StepSizeError(f"the run length {to_seconds(span)} s is not a whole number of "
                                 f"communication steps of {algorithm.base_step} s")
         self.total_steps = span // self.step_ticks
+        algorithm.clock = self.time_of  # step sizes are differences of the exact grid's points
         self.observers = list(observers)
         self.manipulators = list(manipulators)
         self.step_count = 0

@@ -45,8 +45,8 @@ from cosim.participants.fmu_variables import Layout, array_value_problem, array_
 
 log = logging.getLogger("cosim.participants.fmu")
 
-_FMI2_TERMINATED = 2  # fmi2StatusKind fmi2Terminated
 _FMI2_LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
+_FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated (FMI 1.0 has no such status kind)
 _DISCARD = 2
 
 
@@ -430,22 +430,25 @@ class FMUParticipant:
             if self._terminate_flag.value:
                 raise TerminationRequested(self.name, "fmi3DoStep", self._last_time.value)
             return
+        errors = self._log.error_count
         status = self._raw_step(self._component, t, h, 1)
         if status == _DISCARD:
-            self._discarded(t)
+            self._discarded(t, errors)
         elif status > 1:
             self._raise(f"fmi{self.fmi_version}DoStep", status, t)
 
-    def _discarded(self, t: float) -> None:
-        """doStep returned Discard: a request to terminate (fmiTerminated), else an error."""
+    def _discarded(self, t: float, errors_before: int) -> None:
+        """doStep returned Discard: a request to terminate (fmi2Terminated), else an error. A
+        request that comes with messages of status Error (pythonfmu reports a failed step so) is
+        a failure, not a clean end."""
         v = self.fmi_version
+        if v == 1:  # FMI 1.0 cannot ask to terminate: a discarded step is a failed step
+            self._raise("fmi1DoStep", _DISCARD, t)
         terminated, last = ctypes.c_int(0), ctypes.c_double(t)
-        if v == 1:
-            terminated = ctypes.c_char(b"\x00")
         functions = self._fmu._functions
         status = functions[f"fmi{v}GetBooleanStatus"](self._component, _FMI2_TERMINATED, ctypes.byref(terminated))
         asked = status <= 1 and terminated.value not in (0, b"\x00")
-        if asked:
+        if asked and self._log.error_count == errors_before:
             functions[f"fmi{v}GetRealStatus"](self._component, _FMI2_LAST_SUCCESSFUL_TIME, ctypes.byref(last))
             raise TerminationRequested(self.name, f"fmi{v}DoStep", last.value)
         self._raise(f"fmi{v}DoStep", _DISCARD, t)

@@ -55,14 +55,17 @@ class LogCollector:
     def __init__(self, name: str):
         self.name = name
         self.recent: deque[tuple[int, str, str]] = deque(maxlen=20)
+        self.error_count = 0  # messages with status Error or Fatal so far
         self.logger = log.getChild(name)
 
     def __call__(self, status: int, category: bytes | None, message: bytes | None) -> None:
         text = (message or b"").decode("utf-8", "replace")
         cat = (category or b"").decode("utf-8", "replace")
         self.recent.append((status, cat, text))
+        if status >= 3:
+            self.error_count += 1
         # Errors travel with the FMICallError that follows them; log them below the default level.
-        level = logging.INFO if status >= 3 else logging.WARNING if status >= 1 else logging.DEBUG
+        level = logging.INFO if status >= 2 else logging.WARNING if status == 1 else logging.DEBUG
         self.logger.log(level, "[%s] %s", cat, text)
 
     def errors(self) -> str:

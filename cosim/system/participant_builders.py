@@ -79,9 +79,10 @@ def build_fmu(spec: ParticipantSpec, out: DocumentReader, infos: dict[str, FMUIn
         out.add(join(spec.path, "fmu"), f"{info.path.name}: not supported: {feature}")
     interface = spec.interface or ("co-simulation" if info.has_co_simulation else "model-exchange")
     if interface not in info.interfaces:
-        offered = " and ".join(info.interfaces)
+        names = {"co-simulation": "Co-Simulation", "model-exchange": "Model Exchange"}
+        offered = " and ".join(names[i] for i in info.interfaces)
         out.add(join(spec.path, "interface") if spec.interface else join(spec.path, "fmu"),
-                f"{info.path.name} has no {interface.replace('-', ' ').title()} interface (it offers {offered})")
+                f"{info.path.name} has no {names[interface]} interface (it offers {offered})")
         return None
     bad = bool(info.unsupported)
     problems = start_value_problems(info, spec.parameters)

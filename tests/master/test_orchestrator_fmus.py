@@ -74,11 +74,12 @@ def plain_fmpy_loop(stepper, bicycle):
     record(0.0)
     for k in range(STEPS):
         t = k / PER_SECOND
+        h = (k + 1) / PER_SECOND - t  # the step between two grid points, as fmpy and cosim pass it
         delta = get(act, [avr["delta"]])
         put(act, [avr["delta_cmd"]], [delta_cmd(t)])
         put(plant, [pvr["delta"]], delta)
-        act.doStep(t, H)
-        plant.doStep(t, H)
+        act.doStep(t, h)
+        plant.doStep(t, h)
         record((k + 1) / PER_SECOND)
     for s in slaves:
         s.terminate()

@@ -9,15 +9,15 @@ FMU. Both importers load it with their own SSP readers (``EcosSimulation(ssp_pat
 Both importers are Jacobi masters, so the reference is ``cosim run --algorithm jacobi`` of the
 original YAML. Tolerances, relative to max(1, |value|), from what differs:
 
-* Ecos passes the nominal step h = 0.1 and accumulates ``t += h``; the FMUs do not depend on t
-  (the table and controller FMUs round t to the nanosecond, as cosim counts time), so Ecos
-  reproduces cosim's Jacobi run to the last bit (measured: 0.0 on v, u, J; 1 ulp on x).
-  ``ECOS_TOL = 1e-12``.
 * libcosim counts integer nanoseconds and passes ``h_k = t_{k+1} - t_k`` converted to double,
-  which is 0.1 only to within a few ulps (docs/interop.md). The plant's RK4 substeps differ in
-  the last bits, and the MPC (OSQP, ADMM stopped at eps 1e-5, warm-started) carries those 1e-16
-  relative differences along the 1000 steps (measured max |libcosim - cosim|: 1.6e-11 m/s on v,
-  5.6e-11 m/s2 on u). ``LIBCOSIM_TOL = 1e-9``.
+  as cosim does (the difference of two points of the exact grid, which fmpy passes too), so
+  libcosim reproduces cosim's Jacobi run to the last bit (measured: 0.0 on every signal of both
+  papers' loops). ``LIBCOSIM_TOL = 1e-12``.
+* Ecos passes the nominal step h = 0.1 and accumulates ``t += h``; h differs from cosim's
+  ``t_{k+1} - t_k`` by a few ulps, the plant's RK4 substeps differ in the last bits, and the MPC
+  (OSQP, ADMM stopped at eps 1e-5, warm-started) carries those 1e-16 relative differences along
+  the 1000 steps (measured max |Ecos - cosim|: 2.3e-10 m/s on v, 7.6e-10 m/s2 on u).
+  ``ECOS_TOL = 1e-8``.
 
 One output is read differently: ``plant.a`` depends directly on the input ``u`` (direct
 feedthrough). cosim and libcosim record it as the FMU reported it right after ``doStep``; Ecos'
@@ -44,8 +44,8 @@ from cosim.runner import run_system
 from cosim.scenario import load_run
 from cosim.system import build_system
 
-ECOS_TOL = 1e-12
-LIBCOSIM_TOL = 1e-9
+ECOS_TOL = 1e-8
+LIBCOSIM_TOL = 1e-12
 SIGNALS = ("plant.v", "plant.x", "plant.a", "mpc.u", "mpc.du", "mpc.J", "mpc.W1", "mpc.W3")
 FEEDTHROUGH = ("plant.a",)  # read after the input transfer by Ecos (module docstring)
 
@@ -277,4 +277,14 @@ if __name__ == "__main__":  # pragma: no cover - prints the round-trip table of 
         for algorithm, ref in refs.items():
             diffs = {s: float(np.abs(run.values[report.signal_map[s]] - ref.frame[s].to_numpy()[1:]).max())
                      for s in LATERAL_SIGNALS}
+            print(f"{run.importer:9s} vs cosim {algorithm:12s}", "  ".join(f"{k} {v:.1e}" for k, v in diffs.items()))
+    report = export_ssp(LATERAL, folder / "paper2_lane_change_1ms.ssp")
+    refs = {"jacobi": cosim_run("jacobi", LATERAL), "gauss-seidel": cosim_run("gauss-seidel", LATERAL)}
+    names = ["plant.Y", "plant.psi", "actuator.delta", "mpc.delta_cmd", "mpc.y_ref"]
+    print("paper 2, scenarios/paper2_lane_change_1ms.yaml (stepper in the loop), 2000 steps of 0.01 s")
+    for run in (run_in_ecos(report.path, [report.signal_map[s] for s in names]),
+                run_in_libcosim(report.path, [report.signal_map[s] for s in names])):
+        for algorithm, ref in refs.items():
+            diffs = {s: float(np.abs(run.values[report.signal_map[s]] - ref.frame[s].to_numpy()[1:]).max())
+                     for s in names}
             print(f"{run.importer:9s} vs cosim {algorithm:12s}", "  ".join(f"{k} {v:.1e}" for k, v in diffs.items()))
