@@ -31,13 +31,14 @@ from cosim.errors import FMUBuildError
 from cosim.fmubuild.ccode import variables_c, variables_h
 from cosim.fmubuild.definition import ModelDefinition
 from cosim.fmubuild.modeldescription import (
+    fmi1_model_description,
     fmi2_model_description,
     fmi3_build_description,
     fmi3_model_description,
 )
 from cosim.fmubuild.reader import load_definition
 
-FMIVersion = Literal[2, 3]
+FMIVersion = Literal[1, 2, 3]
 
 # Bump when the layout of the FMU changes in a way the file contents would not show.
 BUILD_FORMAT = "1"
@@ -48,6 +49,7 @@ LIBS = ("-lm",)
 
 FRAMEWORK_HEADERS = ("fmu_core.h", "fmu_types.h", "model.h")
 FMI_HEADERS = {
+    1: ("fmi1Functions.h",),
     2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
     3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
 }
@@ -63,6 +65,7 @@ class BuildResult:
     rebuilt: bool
     input_hash: str
     group: Literal["plant", "zoo"] = "plant"  # zoo: the conformance FMUs of fmus/zoo/
+    interface: str | None = None  # FMI 1.0: co_simulation | model_exchange (one FMU each)
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,7 @@ class _Target:
     path: Path
     input_hash: str
     group: str = "plant"
+    interface: str | None = None  # FMI 1.0 only
 
 
 ZOO = "zoo"  # fmus/zoo/<Name>/: the conformance zoo (FMI features, not plants), built into build/zoo/
@@ -96,8 +100,12 @@ def available_zoo(source_dir: Path | None = None) -> list[str]:
     return sorted(p.parent.name for p in (source_dir / ZOO).glob("*/model.yaml"))
 
 
-def fmu_path(build_dir: Path, name: str, fmi_version: FMIVersion, group: str = "plant") -> Path:
+def fmu_path(build_dir: Path, name: str, fmi_version: FMIVersion, group: str = "plant",
+             interface: str | None = None) -> Path:
+    """``<Name>.fmu`` (FMI 2.0), ``<Name>-fmi3.fmu``, ``<Name>-fmi1-cs.fmu`` / ``-fmi1-me.fmu``."""
     folder = Path(build_dir) / ZOO if group == "zoo" else Path(build_dir)
+    if fmi_version == 1:
+        return folder / f"{name}-fmi1-{'cs' if interface == 'co_simulation' else 'me'}.fmu"
     return folder / (f"{name}.fmu" if fmi_version == 2 else f"{name}-fmi3.fmu")
 
 
@@ -138,8 +146,10 @@ def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2
         group = "zoo" if name in zoo and name not in plants else "plant"
         model_dir = source_dir / ZOO / name if group == "zoo" else source_dir / name
         definition = load_definition(model_dir / "model.yaml")
-        targets += [_target(definition, version, source_dir, model_dir, build_dir, compiler, group)
-                    for version in definition.fmi_versions]
+        for version in definition.fmi_versions:
+            for interface in (definition.interfaces if version == 1 else (None,)):
+                targets.append(_target(definition, version, source_dir, model_dir, build_dir, compiler, group,
+                                       interface))
     for folder in {t.path.parent for t in targets}:
         folder.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -173,12 +183,12 @@ def _fmi_header_dir() -> Path:
 def _platform(fmi_version: FMIVersion) -> tuple[str, str]:
     import fmpy
 
-    folder = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
+    folder = fmpy.platform if fmi_version < 3 else fmpy.platform_tuple
     return folder, fmpy.sharedLibraryExtension
 
 
 def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, model_dir: Path, build_dir: Path,
-            compiler: tuple[str, str], group: str) -> _Target:
+            compiler: tuple[str, str], group: str, interface: str | None = None) -> _Target:
     framework = source_dir / "framework"
     sources = (f"fmi{fmi_version}Functions.c", "fmu_core.c", "variables.c", "model.c")
     files: dict[str, bytes] = {}
@@ -187,22 +197,24 @@ def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, model
     files["sources/model.c"] = _read(model_dir / "model.c")
     for name in FMI_HEADERS[fmi_version]:
         files[f"sources/{name}"] = _read(_fmi_header_dir() / name)
-    files["sources/variables.h"] = variables_h(d, fmi_version).encode()
-    files["sources/variables.c"] = variables_c(d, fmi_version).encode()
-    if fmi_version == 2:
+    files["sources/variables.h"] = variables_h(d, fmi_version, interface).encode()
+    files["sources/variables.c"] = variables_c(d, fmi_version, interface).encode()
+    if fmi_version == 1:
+        files["modelDescription.xml"] = fmi1_model_description(d, interface).encode()
+    elif fmi_version == 2:
         files["modelDescription.xml"] = fmi2_model_description(d, list(sources)).encode()
     else:
         files["modelDescription.xml"] = fmi3_model_description(d).encode()
         files["sources/buildDescription.xml"] = fmi3_build_description(d, list(sources)).encode()
     digest = hashlib.sha256()
-    for part in (BUILD_FORMAT, str(fmi_version), _platform(fmi_version), compiler, CFLAGS, LIBS):
+    for part in (BUILD_FORMAT, str(fmi_version), str(interface), _platform(fmi_version), compiler, CFLAGS, LIBS):
         digest.update(repr(part).encode() + b"\0")
     for name in sorted(files):
         digest.update(name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
     for generator in sorted(Path(__file__).parent.glob("*.py")):
         digest.update(generator.name.encode() + b"\0" + hashlib.sha256(generator.read_bytes()).digest())
-    return _Target(d, fmi_version, files, sources, fmu_path(build_dir, d.name, fmi_version, group),
-                   digest.hexdigest(), group)
+    return _Target(d, fmi_version, files, sources, fmu_path(build_dir, d.name, fmi_version, group, interface),
+                   digest.hexdigest(), group, interface)
 
 
 def _read(path: Path) -> bytes:
@@ -219,7 +231,7 @@ def _hash_file(path: Path) -> Path:
 def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
     stamp = _hash_file(t.path)
     if not force and t.path.is_file() and stamp.is_file() and stamp.read_text().strip() == t.input_hash:
-        return BuildResult(t.definition.name, t.fmi_version, t.path, False, t.input_hash, t.group)
+        return BuildResult(t.definition.name, t.fmi_version, t.path, False, t.input_hash, t.group, t.interface)
     folder, extension = _platform(t.fmi_version)
     binary = f"binaries/{folder}/{t.definition.name}{extension}"
     with tempfile.TemporaryDirectory(prefix=f"cosim-fmu-{t.definition.name}-") as tmp:
@@ -234,7 +246,7 @@ def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
         stamp.unlink(missing_ok=True)
         os.replace(partial, t.path)
     stamp.write_text(t.input_hash + "\n")
-    return BuildResult(t.definition.name, t.fmi_version, t.path, True, t.input_hash, t.group)
+    return BuildResult(t.definition.name, t.fmi_version, t.path, True, t.input_hash, t.group, t.interface)
 
 
 def _compile(t: _Target, cc: str, stage: Path, output: Path) -> None:

@@ -85,12 +85,14 @@ def _field(v: Variable, names: dict[str, Variable], fmi_version: int) -> list[st
     if info.kind == "binary":
         return [f"    unsigned char {v.c_name}[{v.capacity}]; /* {_comment(v)} */",
                 f"    size_t {v.c_name}_size; /* bytes of {v.c_name} in use */"]
-    ctype = info.c_fmi2 if fmi_version == 2 else info.c_fmi3
+    ctype = info.c_fmi2 if fmi_version < 3 else info.c_fmi3
+    if info.kind == "boolean" and fmi_version == 1:
+        ctype = "char"  # fmi1Boolean
     extent = f"[{capacity(v, names)}]" if v.dimensions else ""
     return [f"    {ctype} {v.c_name}{extent}; /* {_comment(v)} */"]
 
 
-def variables_h(d: ModelDefinition, fmi_version: int = 2) -> str:
+def variables_h(d: ModelDefinition, fmi_version: int = 2, fmi1_interface: str | None = None) -> str:
     names = {v.name: v for v in d.variables}
     fields = [v for v in d.variables if v.causality != "independent"]
     table = d.variables_for(fmi_version)
@@ -105,8 +107,9 @@ def variables_h(d: ModelDefinition, fmi_version: int = 2) -> str:
         f"#define MODEL_IDENTIFIER {d.name}",
         f'#define MODEL_IDENTIFIER_STRING "{d.name}"',
         f'#define INSTANTIATION_TOKEN "{d.instantiation_token}"',
-        f"#define MODEL_HAS_MODEL_EXCHANGE {int(d.model_exchange)}",
-        f"#define MODEL_HAS_CO_SIMULATION {int(d.co_simulation)}",
+        f"#define MODEL_HAS_MODEL_EXCHANGE {int(d.model_exchange and fmi1_interface != 'co_simulation')}",
+        f"#define MODEL_HAS_CO_SIMULATION {int(d.co_simulation and fmi1_interface != 'model_exchange')}",
+        f"#define FMI1_CO_SIMULATION {int(fmi1_interface == 'co_simulation')}",
         f"#define MODEL_NX {len(d.states)}",
         f"#define MODEL_NZ {len(d.event_indicators)}",
         f"#define MODEL_HAS_STEP_UPDATE {int(d.kind == 'discrete')}",
@@ -119,8 +122,8 @@ def variables_h(d: ModelDefinition, fmi_version: int = 2) -> str:
         f"#define MODEL_N_VARIABLES {len(table)}",
         "",
         "/* The C types of Boolean and Enumeration fields: those of the FMI version's API. */",
-        f"#define FMU_BOOLEAN_TYPE {'int' if fmi_version == 2 else 'bool'}",
-        f"#define FMU_ENUMERATION_TYPE {'int' if fmi_version == 2 else 'int64_t'}",
+        f"#define FMU_BOOLEAN_TYPE {({1: 'char', 2: 'int'}).get(fmi_version, 'bool')}",
+        f"#define FMU_ENUMERATION_TYPE {'int' if fmi_version < 3 else 'int64_t'}",
         "",
         "/* Value references */",
     ]
@@ -139,6 +142,8 @@ def variables_h(d: ModelDefinition, fmi_version: int = 2) -> str:
         "/* Start values and parameter defaults of model.yaml; every other field is zero. */",
         "void model_set_start_values(ModelVariables *m);",
     ]
+    lines += ["", "/* Value references of the continuous states, in state vector order (FMI 1.0). */",
+              "extern const unsigned int MODEL_STATE_VRS[MODEL_NX > 0 ? MODEL_NX : 1];"]
     if d.states:
         lines += [
             "",
@@ -195,7 +200,7 @@ def _start_lines(v: Variable, names: dict[str, Variable]) -> list[str]:
     return [f"    for (i = 0; i < {capacity(v, names)}; i++) m->{v.c_name}[i] = {_c_value(v, v.start)};"]
 
 
-def variables_c(d: ModelDefinition, fmi_version: int = 2) -> str:
+def variables_c(d: ModelDefinition, fmi_version: int = 2, fmi1_interface: str | None = None) -> str:
     names = {v.name: v for v in d.variables}
     table = d.variables_for(fmi_version)
     index = {v.name: i for i, v in enumerate(table)}
@@ -209,7 +214,9 @@ def variables_c(d: ModelDefinition, fmi_version: int = 2) -> str:
         "const VariableInfo MODEL_VARIABLES[MODEL_N_VARIABLES] = {",
     ]
     lines += [_table_row(v, index, names) for v in table]
-    lines += ["};", "", "const VariableInfo *model_variable(unsigned int vr) {", "    switch (vr) {"]
+    lines += ["};", "", "const unsigned int MODEL_STATE_VRS[MODEL_NX > 0 ? MODEL_NX : 1] = {"
+              + (", ".join(f"{s.vr}u" for s in d.states) or "0u") + "};"]
+    lines += ["", "const VariableInfo *model_variable(unsigned int vr) {", "    switch (vr) {"]
     lines += [f"    case {v.vr}u: return &MODEL_VARIABLES[{i}];" for i, v in enumerate(table)]
     lines += ["    default: return NULL;", "    }", "}", ""]
     starts = [line for v in d.variables for line in _start_lines(v, names)]

@@ -44,7 +44,7 @@ def check_definition(d: ModelDefinition, problems: list[str]) -> None:
 def _check_versions(d: ModelDefinition, names: dict[str, Variable], problems: list[str]) -> None:
     """What exists only in FMI 3.0 is marked so, and nothing of FMI 2.0 refers to it."""
     for v in d.variables:
-        if v.causality == "independent" or 2 not in v.fmi_versions:
+        if v.causality == "independent" or not {1, 2} & set(v.fmi_versions):
             continue
         only3 = ("its type " + v.type) if v.info.fmi2 is None else "its dimensions" if v.dimensions else \
             "causality structuralParameter" if v.causality == "structuralParameter" else None
@@ -57,6 +57,12 @@ def _check_versions(d: ModelDefinition, names: dict[str, Variable], problems: li
                                 f"(fmi_versions: [3]); mark {v.name!r} so too")
     if not d.variables_for(2)[1:] and 2 in d.fmi_versions:
         problems.append("the FMI 2.0 FMU would have no variables: set fmi_versions: [3] on the plant")
+    if 1 in d.fmi_versions:
+        for e in d.enumerations:
+            if [i.value for i in e.items] != list(range(1, len(e.items) + 1)):
+                problems.append(f"enumerations.{e.name}: FMI 1.0 numbers the items 1, 2, ...; give them those values")
+        if d.fault_hook or any(v.causality == "calculatedParameter" for v in d.variables):
+            problems.append("FMI 1.0 has no calculated parameters and no fault hook: remove 1 from fmi_versions")
 
 
 def _check_events(d: ModelDefinition, names: dict[str, Variable], problems: list[str]) -> None:

@@ -128,7 +128,10 @@ class ModelDefinition:
         return "co_simulation" in self.interfaces
 
     def variables_for(self, fmi_version: int) -> tuple[Variable, ...]:
-        """The variables the FMI ``fmi_version`` FMU lists (and its C table holds)."""
+        """The variables the FMI ``fmi_version`` FMU lists (and its C table holds); FMI 1.0 has
+        the FMI 2.0 ones, except the independent variable, which FMI 1.0 does not declare."""
+        if fmi_version == 1:
+            return tuple(v for v in self.variables if 2 in v.fmi_versions and v.causality != "independent")
         return tuple(v for v in self.variables if fmi_version in v.fmi_versions)
 
     def enumeration(self, name: str) -> Enumeration:

@@ -240,3 +240,64 @@ def fmi3_build_description(d: ModelDefinition, sources: list[str]) -> str:
     for name in sources:
         ET.SubElement(files, "SourceFile", name=name)
     return _tostring(root)
+
+
+_FMI1_CAUSALITY = {"input": "input", "output": "output", "local": "internal", "parameter": "internal",
+                   "calculatedParameter": "internal"}
+
+
+def fmi1_model_description(d: ModelDefinition, interface: str) -> str:
+    """The FMI 1.0 modelDescription.xml of the ``interface`` (co_simulation | model_exchange) FMU.
+
+    FMI 1.0 declares parameters as variability "parameter" with causality "internal", locals as
+    "internal", has no independent variable and no dependencies; ``fixed`` says whether a start
+    value is the initial value (initial exact) or a guess (approx).
+    """
+    variables = sorted(d.variables_for(1), key=lambda v: v.vr)
+    root = ET.Element("fmiModelDescription", _attrs(
+        fmiVersion="1.0", modelName=d.name, modelIdentifier=d.name, guid=d.instantiation_token,
+        description=d.description, generationTool=GENERATION_TOOL, variableNamingConvention="structured",
+        numberOfContinuousStates=len(d.states), numberOfEventIndicators=len(d.event_indicators)))
+    used = sorted({v.unit for v in variables if v.unit})
+    if used:
+        defs = ET.SubElement(root, "UnitDefinitions")
+        for name in used:
+            base = ET.SubElement(defs, "BaseUnit", unit=name)
+            for du in UNITS[name].display_units.values():
+                ET.SubElement(base, "DisplayUnitDefinition", _attrs(displayUnit=du.name, gain=du.factor,
+                                                                    offset=du.offset or 0))
+    quantities = {v.quantity: v for v in variables if v.quantity}
+    if quantities or d.enumerations:
+        types = ET.SubElement(root, "TypeDefinitions")
+        for quantity in sorted(quantities):
+            v = quantities[quantity]
+            ET.SubElement(ET.SubElement(types, "Type", name=quantity), "RealType",
+                          _attrs(quantity=quantity, unit=v.unit, displayUnit=v.display_unit))
+        for enumeration in d.enumerations:
+            element = ET.SubElement(ET.SubElement(types, "Type", name=enumeration.name), "EnumerationType")
+            for item in enumeration.items:
+                ET.SubElement(element, "Item", _attrs(name=item.name, description=item.description or None))
+    e = d.default_experiment
+    ET.SubElement(root, "DefaultExperiment", _attrs(startTime=e.start_time, stopTime=e.stop_time,
+                                                    tolerance=e.tolerance))
+    mv = ET.SubElement(root, "ModelVariables")
+    for v in variables:
+        parameter = v.causality in ("parameter", "calculatedParameter")
+        sv = ET.SubElement(mv, "ScalarVariable", _attrs(
+            name=v.name, valueReference=v.vr, description=v.description or None,
+            variability="parameter" if parameter else v.variability, causality=_FMI1_CAUSALITY[v.causality]))
+        attrs = _value_attrs(v, None)
+        attrs.pop("derivative", None)
+        if v.info.kind == "string" and v.start is not None:
+            attrs["start"] = v.start
+        if v.start is not None:
+            attrs["fixed"] = "false" if v.initial == "approx" else "true"
+        ET.SubElement(sv, v.info.fmi2, attrs)
+    if interface == "co_simulation":
+        implementation = ET.SubElement(ET.SubElement(root, "Implementation"), "CoSimulation_StandAlone")
+        ET.SubElement(implementation, "Capabilities", _attrs(
+            canHandleVariableCommunicationStepSize=True, canHandleEvents=True, canRejectSteps=False,
+            canInterpolateInputs=False, maxOutputDerivativeOrder=0, canRunAsynchronuously=False,
+            canSignalEvents=False, canBeInstantiatedOnlyOncePerProcess=False,
+            canNotUseMemoryManagementFunctions=True))
+    return _tostring(root)

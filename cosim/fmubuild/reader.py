@@ -148,8 +148,8 @@ def _parse(data: Any, problems: list[str]) -> ModelDefinition | None:
 
 
 def _fmi_versions(raw: Any, where: str, problems: list[str]) -> tuple[int, ...]:
-    if not isinstance(raw, list) or not raw or any(v not in (2, 3) for v in raw) or len(set(raw)) != len(raw):
-        problems.append(f"{where} must be a list of FMI versions (2, 3), not {raw!r}")
+    if not isinstance(raw, list) or not raw or any(v not in (1, 2, 3) for v in raw) or len(set(raw)) != len(raw):
+        problems.append(f"{where} must be a list of FMI versions (1, 2, 3), not {raw!r}")
         return (2, 3)
     return tuple(sorted(raw))
 

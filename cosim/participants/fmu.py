@@ -393,6 +393,8 @@ class FMUParticipant:
         functions = self._fmu._functions
         self._component = self._fmu.component
         self._raw_step = functions[f"fmi{self.fmi_version}DoStep"]
+        if self._raw_step.restype is not ctypes.c_int:  # fmpy declares fmi1DoStep as returning a string
+            self._raw_step.restype = ctypes.c_int
         if self.fmi_version == 3:
             self._event_needed = ctypes.c_bool(False)
             self._terminate_flag = ctypes.c_bool(False)

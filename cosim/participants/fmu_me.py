@@ -102,12 +102,13 @@ class ModelExchangeParticipant(FMUParticipant):
         self._time = self._start_time
         tolerance = self.tolerance if self.tolerance is not None else DEFAULT_TOLERANCE
         if self.fmi_version == 1:
-            info = self._guard("fmi1Initialize", fmu.initialize, True, tolerance)
-            self._next_event = info.upcomingTimeEvent != b"\x00" and info.upcomingTimeEvent not in (0, False)
-            self._next_event_time = info.nextEventTime
-            if info.terminateSimulation not in (0, False, b"\x00"):
+            converged, _, _, terminate, upcoming, next_time = self._guard(
+                "fmi1Initialize", fmu.initialize, True, tolerance)
+            self._next_event, self._next_event_time = upcoming, next_time
+            if terminate:
                 raise FMUError(f"participant '{self.name}': the FMU asked to terminate during initialisation")
-            self._event_iteration(initial=True)
+            if not converged:
+                self._event_iteration(initial=True)
         else:
             self._guard(f"fmi{self.fmi_version}ExitInitializationMode", fmu.exitInitializationMode)
             self._event_iteration(initial=True)

@@ -105,7 +105,7 @@ const char *fmu_state_name(const FmuInstance *inst, FmuState state) {
     case ST_INITIALIZATION: return "InitializationMode";
     case ST_EVENT: return "EventMode";
     case ST_CONTINUOUS_TIME: return "ContinuousTimeMode";
-    case ST_STEP: return inst->fmi_version == 2 ? "StepComplete" : "StepMode";
+    case ST_STEP: return inst->fmi_version < 3 ? "StepComplete" : "StepMode";
     case ST_TERMINATED: return "Terminated";
     case ST_ERROR: return "Error";
     case ST_CONFIGURATION: return "ConfigurationMode";
@@ -150,7 +150,7 @@ FmuStatus fmu_init(FmuInstance *inst, int fmi_version, FmuInterface interface, c
     strcpy(inst->name, name);
     if (!token || strcmp(token, INSTANTIATION_TOKEN) != 0) {
         return fmu_error(inst, "%s: instantiation token \"%s\" does not match \"%s\" of this FMU",
-                         fmi_version == 2 ? "fmi2Instantiate" : "fmi3Instantiate",
+                         fmi_version == 1 ? "fmiInstantiate" : fmi_version == 2 ? "fmi2Instantiate" : "fmi3Instantiate",
                          token ? token : "(null)", INSTANTIATION_TOKEN);
     }
     if ((interface == FMU_MODEL_EXCHANGE && !MODEL_HAS_MODEL_EXCHANGE) ||
@@ -453,7 +453,7 @@ static const char *variability_name(Variability v) {
 static const char *type_name(const FmuInstance *inst, VarType type) {
     static const char *const FMI3[] = {"Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32",
                                        "UInt32", "Int64", "UInt64", "Boolean", "String", "Binary", "Enumeration"};
-    if (inst->fmi_version == 2) {
+    if (inst->fmi_version < 3) {
         switch (type) {
         case VT_FLOAT64: return "Real";
         case VT_INT32: return "Integer";
@@ -474,7 +474,9 @@ static bool settable(const FmuInstance *inst, const VariableInfo *var) {
     case ST_INITIALIZATION: return input || var->initial == INITIAL_EXACT;
     case ST_EVENT:
     case ST_STEP: return input || tunable;
-    case ST_CONTINUOUS_TIME: return input && var->variability == VARIABILITY_CONTINUOUS;
+    /* FMI 1.0 has no Event Mode: discrete inputs and tunable parameters are set in continuous time */
+    case ST_CONTINUOUS_TIME: return inst->fmi_version == 1 ? input || tunable
+                                                            : input && var->variability == VARIABILITY_CONTINUOUS;
     default: return false;
     }
 }
@@ -482,7 +484,7 @@ static bool settable(const FmuInstance *inst, const VariableInfo *var) {
 static bool type_matches(const FmuInstance *inst, const VariableInfo *var, VarType type) {
     if (var->type == type) return true;
     /* FMI 2.0 accesses enumerations with the Integer functions, FMI 3.0 with the Int64 ones */
-    return var->type == VT_ENUMERATION && type == (inst->fmi_version == 2 ? VT_INT32 : VT_INT64);
+    return var->type == VT_ENUMERATION && type == (inst->fmi_version < 3 ? VT_INT32 : VT_INT64);
 }
 
 static const VariableInfo *lookup(FmuInstance *inst, const char *fn, unsigned int vr, VarType type) {

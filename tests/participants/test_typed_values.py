@@ -7,7 +7,6 @@ import json
 import textwrap
 
 import numpy as np
-import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 from fmpy import simulate_fmu

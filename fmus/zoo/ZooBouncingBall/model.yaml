@@ -6,6 +6,7 @@ description: >-
   Conformance zoo: a bouncing ball, h' = v, v' = -g; at h = 0 (state event) v becomes -e v, and it
   rests once v < v_min; at t = kick_at (time event) v increases by kick (test FMU, not a plant).
 kind: continuous
+fmi_versions: [1, 2, 3]
 integrator: {method: rk4, step: 1.0e-3, vr: 30}
 default_experiment: {start_time: 0, stop_time: 3, step_size: 0.01}
 event_indicators: [h]

@@ -8,6 +8,7 @@ description: >-
   at the ends of the integer ranges (Int64 past 2^53, UInt64 wrapping at 2^64), a String label, a
   toggling Boolean, a cycling Enumeration and a Binary value (test FMU, not a plant).
 kind: discrete
+fmi_versions: [1, 2, 3]
 default_experiment: {start_time: 0, stop_time: 1, step_size: 0.1}
 enumerations:
   Mode: {Off: 1, Slow: 2, Fast: 3}
