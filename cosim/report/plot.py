@@ -2,7 +2,9 @@
 
 Signals with the same unit share a panel (speed and reference speed together, accelerations
 together), each panel is labelled with its unit, and the figure is titled with the run's name.
-Units come from ``run.json`` beside the results when it exists.
+Units and types come from ``run.json`` beside the results when it exists: integers, booleans and
+enumerations are drawn as steps (they hold between samples) in panels of their own; String and
+Binary columns are not drawn.
 """
 
 from __future__ import annotations
@@ -17,13 +19,18 @@ def read_results(path: Path | str):
     """Results as a DataFrame from a results folder, a .csv or a .parquet file."""
     import pandas as pd
 
+    from cosim.report.results import read_results as read_typed_csv
+
     path = Path(path)
     if path.is_dir():
         candidates = [path / "results.parquet", path / "results.csv"]
         path = next((c for c in candidates if c.exists()), candidates[-1])
     if not path.exists():
         raise FileNotFoundError(f"no results at {path}")
-    return pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
+    return pd.read_parquet(path) if path.suffix == ".parquet" else read_typed_csv(path)
+
+
+_STEPS = {"Boolean", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
 
 
 def _metadata(path: Path) -> dict:
@@ -73,7 +80,9 @@ def plot_results(path: Path | str, out: Path | str | None = None, signals: list[
 
     frame = read_results(path)
     units = meta.get("units", {})
-    available = [c for c in frame.columns if c != "time"]
+    types = meta.get("types", {})
+    units = {**units, **{c: t if t == "Boolean" else "integer" for c, t in types.items() if t in _STEPS}}
+    available = [c for c in frame.columns if c != "time" and types.get(c) not in ("String", "Binary")]
     if signals:
         unknown = [s for s in signals if s not in available]
         if unknown:
@@ -83,7 +92,9 @@ def plot_results(path: Path | str, out: Path | str | None = None, signals: list[
     fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(10, 1.0 + 2.2 * len(panels)), squeeze=False)
     for ax, (label, columns) in zip(axes[:, 0], panels):
         for column in columns:
-            ax.plot(frame["time"], frame[column], label=column, linewidth=1.4)
+            steps = types.get(column) in _STEPS
+            ax.plot(frame["time"], frame[column].astype(float), label=column, linewidth=1.4,
+                    drawstyle="steps-post" if steps else "default")
         unit = units.get(columns[0], "")
         ax.set_ylabel(f"[{unit}]" if unit and label == unit else label)
         ax.grid(True, alpha=0.35)

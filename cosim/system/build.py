@@ -179,6 +179,21 @@ def _build_participants(spec: RunSpec, out: _Collector, infos: dict[str, FMUInfo
     return {p.name: built[p.name] for p in spec.participants if p.name in built}
 
 
+def _once_per_process(spec: RunSpec, infos: dict[str, FMUInfo], out: _Collector) -> None:
+    """An FMU that can be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess)
+    cannot be two participants of one run."""
+    by_fmu: dict[str, list[str]] = {}
+    for name, info in infos.items():
+        if info.instantiate_once_per_process:
+            by_fmu.setdefault(info.sha256, []).append(name)
+    paths = {p.name: p.path for p in spec.participants}
+    for names in by_fmu.values():
+        for name in names[1:]:
+            out.add(join(paths[name], "fmu"), f"{infos[name].path.name} can be instantiated only once per process "
+                                              f"(canBeInstantiatedOnlyOncePerProcess) and participant "
+                                              f"'{names[0]}' already runs it")
+
+
 def _expand_arrays(participants: dict[str, Any], connections: list[Connection], paths: list[str],
                    out: _Collector) -> tuple[list[Connection], list[str]]:
     """A connection between two whole arrays of equal shape becomes one per element."""
@@ -211,6 +226,7 @@ def build_system(spec: RunSpec) -> System:
     base, span = _time_grid(spec, out)  # None: the time grid has a problem (reported)
     infos: dict[str, FMUInfo] = {}
     participants = _build_participants(spec, out, infos)
+    _once_per_process(spec, infos, out)
     decimation: dict[str, int] = {}
     for pspec in spec.participants:
         if pspec.name in participants:

@@ -1,0 +1,96 @@
+"""``cosim crosscheck`` on the conformance zoo laid out as an FMI Cross-Check tree (fmpy made the
+references), and its verdicts for broken cases."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import xml.etree.ElementTree as ET
+
+import pandas as pd
+import pytest
+
+from cosim.cli import main
+from cosim.validate.crosscheck import find_cases, run_crosscheck
+from cosim.validate.crosscheck_zoo import write_zoo_tree
+
+
+@pytest.fixture(scope="module")
+def zoo_tree(zoo_fmus, tmp_path_factory):
+    root = tmp_path_factory.mktemp("crosscheck")
+    write_zoo_tree(root, zoo_fmus)
+    return root
+
+
+def test_every_zoo_fmu_passes_the_cross_check(zoo_tree, tmp_path):
+    cases = find_cases(zoo_tree)
+    kinds = {(c.fmi_version, c.fmi_type) for c in cases}
+    assert kinds == {("1.0", "cs"), ("1.0", "me"), ("2.0", "cs"), ("2.0", "me"), ("3.0", "cs"), ("3.0", "me")}
+    assert {c.model for c in cases} >= {"ZooTypes", "ZooArrays", "ZooBouncingBall", "ZooTerminate", "ZooTolerance",
+                                        "ZooModelExchange"}
+    assert main(["crosscheck", str(zoo_tree), "--out", str(tmp_path), "--quiet"]) == 0
+    verdicts = json.loads((tmp_path / "crosscheck.json").read_text())
+    assert len(verdicts) == len(cases) and {v["status"] for v in verdicts} == {"passed"}
+    assert all(v["outliers"] == 0.0 for v in verdicts)
+    suite = ET.parse(tmp_path / "junit.xml").getroot().find("testsuite")
+    assert suite.get("tests") == str(len(cases)) and suite.get("failures") == "0"
+    case = next(c for c in cases if c.model == "ZooArrays")
+    result = (tmp_path / "results" / "3.0" / "cs" / case.platform / "cosim").glob(f"*/cosim-zoo/*/ZooArrays")
+    folder = next(result)
+    assert (folder / "passed").is_file() and (folder / "ReadMe.txt").is_file()
+    out = pd.read_csv(folder / "ZooArrays_out.csv")
+    assert list(out.columns)[:3] == ["time", "y[1]", "y[2]"]
+    assert "| 3.0 | cs |" in (tmp_path / "crosscheck.md").read_text()
+
+
+def _one_case(zoo_tree, tmp_path, model, version="2.0", kind="cs"):
+    """A copy of one case of the zoo tree, alone in its own tree."""
+    case = next(c for c in find_cases(zoo_tree) if (c.model, c.fmi_version, c.fmi_type) == (model, version, kind))
+    target = tmp_path / "tree" / "fmus" / case.key
+    shutil.copytree(case.folder, target)
+    return target
+
+
+def test_a_result_outside_the_band_fails_with_the_signal_named(zoo_tree, tmp_path):
+    folder = _one_case(zoo_tree, tmp_path, "ZooBouncingBall")
+    reference = pd.read_csv(folder / "ZooBouncingBall_ref.csv")
+    reference["h"] = reference["h"] * 1.5
+    reference.to_csv(folder / "ZooBouncingBall_ref.csv", index=False)
+    assert main(["crosscheck", str(tmp_path / "tree"), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    (verdict,) = json.loads((tmp_path / "out" / "crosscheck.json").read_text())
+    assert verdict["status"] == "failed" and verdict["reason"].startswith("outside the band: h (")
+    # with enough outliers allowed it passes: the band is the Cross-Check's, the limit is ours
+    assert run_crosscheck(tmp_path / "tree", tmp_path / "out2", max_outliers=0.99)[0].status == "passed"
+
+
+def test_cases_cosim_cannot_run_are_rejected_with_the_reason(zoo_tree, tmp_path):
+    marked = _one_case(zoo_tree, tmp_path, "ZooTolerance")
+    (marked / "notCompliantWithLatestRules").write_text("")
+    inputs = _one_case(zoo_tree, tmp_path, "ZooTypes")
+    (inputs / "ZooTypes_in.csv").unlink()
+    options = _one_case(zoo_tree, tmp_path, "ZooTerminate")
+    (options / "ZooTerminate_ref.opt").write_text("StepSize,0.1\n")
+    verdicts = {v.case.split("/")[-1]: v for v in run_crosscheck(tmp_path / "tree", tmp_path / "out")}
+    assert {v.status for v in verdicts.values()} == {"rejected"}
+    assert verdicts["ZooTolerance"].reason == "the case is marked notCompliantWithLatestRules"
+    assert "the FMU has inputs (real_in, int_in" in verdicts["ZooTypes"].reason
+    assert "Missing element 'StartTime'" in verdicts["ZooTerminate"].reason
+    assert main(["crosscheck", str(tmp_path / "tree"), "--out", str(tmp_path / "o"), "-q"]) == 0  # rejected only
+    assert main(["crosscheck", str(tmp_path / "tree"), "--out", str(tmp_path / "o"), "-q", "--strict"]) == 1
+    assert main(["crosscheck", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 1
+
+
+def test_a_suite_criterion_can_require_that_no_participant_ended_the_run_early(zoo_fmus, tmp_path):
+    """A run that a participant terminated is a result (status "terminated"), not an error; the
+    criterion ``final(time) >= stop`` fails it when the suite wants complete runs."""
+    from cosim.validate import run_suite
+
+    (tmp_path / "base.yaml").write_text(
+        f"time: {{start: 0, stop: 2, step: 0.1}}\nparticipants:\n  t: {{fmu: '{zoo_fmus['ZooTerminate']}'}}\n")
+    (tmp_path / "suite.yaml").write_text(
+        "name: ends\nbase: base.yaml\nmatrix:\n  - when: {parameter: t.terminate_at, values: [0.5, 5.0]}\n"
+        "criteria:\n  - {name: complete, expr: \"final(time) >= 2.0\"}\n")
+    result = run_suite(tmp_path / "suite.yaml", tmp_path / "out", workers=0)
+    status = {v.run: v.status for v in result.verdicts}
+    assert sorted(status.values()) == ["fail", "pass"], status
+    assert next(s for r, s in status.items() if "0.5" in r) == "fail"
