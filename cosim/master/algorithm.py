@@ -354,7 +354,7 @@ class FixedStepAlgorithm:
                 self._warned.add((participant.name, name))
                 log.warning("participant '%s': output '%s' is %s at t = %g s", participant.name, name, value, time)
 
-    def do_step(self, step_index: int, t: float) -> None:
+    def do_step(self, step_index: int, t: float, t_next: float | None = None) -> None:
         """Macro step ``step_index``: from ``t = t_k`` to ``t_k + T_s``.
 
         The step size handed to a participant of step multiple ``n`` is ``t_k+n - t_k``, the
@@ -368,7 +368,7 @@ class FixedStepAlgorithm:
         """
         self._apply(self._snapshot)
         inputs, after, checked, h, clock = self._inputs, self._after, self._checked, self.base_step, self.clock
-        sizes: dict[int, float] = {}
+        sizes: dict[int, float] = {1: t_next - t} if t_next is not None else {}
         for i, participant, factor in self._steps:
             if step_index % factor:
                 continue

@@ -87,8 +87,8 @@ class Execution:
         t = self.time_of(k)
         for manipulator in self.manipulators:
             manipulator.step_commencing(k, t)
-        self.algorithm.do_step(k, t)
         t_next = self.time_of(k + 1)
+        self.algorithm.do_step(k, t, t_next)
         request = self.termination
         if request is not None and request.time < t_next - 1e-9 * max(1.0, abs(t_next)):
             return  # a participant stopped inside this step: the step is not complete, nothing to record

@@ -91,8 +91,9 @@ class Recorder:
         row[0] = time
         for j, (values, index) in enumerate(self._sources, start=1):
             row[j] = values[index]
-        for column, (values, index) in zip(self._value_chunk, self._value_sources):
-            column.append(values[index])
+        if self._value_sources:
+            for column, (values, index) in zip(self._value_chunk, self._value_sources):
+                column.append(values[index])
         self._fill += 1
         self.rows += 1
         if self._fill == self.chunk_rows:
