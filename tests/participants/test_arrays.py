@@ -112,6 +112,25 @@ def test_arrays_connect_whole_and_by_element_and_take_nested_set_values(zoo_fmus
                in p for p in found), found
 
 
+def test_cli_set_takes_whole_arrays_and_elements_and_names_a_wrong_size(zoo_fmus, tmp_path, capsys):
+    from cosim.cli import main
+    from cosim.report.results import read_results
+
+    run_file = tmp_path / "arr.yaml"
+    run_file.write_text(STEP + f"participants:\n  a: {{fmu: '{zoo_fmus['ZooArrays-fmi3']}'}}\nrecord: [a.y]\n")
+    out = tmp_path / "out"
+    assert main(["run", str(run_file), "--out", str(out), "--set", "a.K=[[2,0,0],[0,0,3]]",
+                 "--set", "a.u=[1,1,1]"]) == 0
+    last = read_results(out / "results.csv").iloc[-1]
+    assert (last["a.y[1]"], last["a.y[2]"]) == (2.0, 3.0)
+    assert main(["run", str(run_file), "--out", str(out), "--set", "a.K[1,2]=7"]) == 0
+    last = read_results(out / "results.csv").iloc[-1]
+    assert (last["a.y[1]"], last["a.y[2]"]) == (1.0 + 7 * 2.0, 2.0 + 3.0)  # default K, u = [1, 2, 3]
+    capsys.readouterr()
+    assert main(["run", str(run_file), "--out", str(tmp_path / "bad"), "--set", "a.K=[1,2]"]) == 1
+    assert "'K' has 6 elements (shape 2x3); expected 6 values, got 2" in capsys.readouterr().err
+
+
 def test_an_fmu_writing_past_its_buffer_stops_the_run_instead_of_corrupting_memory(test_fmus):
     fmu = test_fmus["Faulty-fmi3"]
     healthy = run(f"participants:\n  f: {{fmu: '{fmu}', parameters: {{u: 1}}}}\nrecord: [f.arr]\n")

@@ -35,7 +35,7 @@ def test_every_zoo_fmu_passes_the_cross_check(zoo_tree, tmp_path):
     suite = ET.parse(tmp_path / "junit.xml").getroot().find("testsuite")
     assert suite.get("tests") == str(len(cases)) and suite.get("failures") == "0"
     case = next(c for c in cases if c.model == "ZooArrays")
-    result = (tmp_path / "results" / "3.0" / "cs" / case.platform / "cosim").glob(f"*/cosim-zoo/*/ZooArrays")
+    result = (tmp_path / "results" / "3.0" / "cs" / case.platform / "cosim").glob("*/cosim-zoo/*/ZooArrays")
     folder = next(result)
     assert (folder / "passed").is_file() and (folder / "ReadMe.txt").is_file()
     out = pd.read_csv(folder / "ZooArrays_out.csv")
