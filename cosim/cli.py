@@ -53,6 +53,12 @@ def _folder_name(name: str) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from cosim.runtime.isolate import enable_fault_dump, run_isolated
+
+    if args.isolate:
+        argv = list(sys.argv[2:]) if args.argv is None else list(args.argv)
+        return run_isolated([a for a in argv if a != "--isolate"])
+    enable_fault_dump()
     from cosim.runner import run_system
     from cosim.system import load_system
 
@@ -63,6 +69,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         system = load_run_system(args.file, overrides, step=args.step, stop=args.stop, algorithm=args.algorithm)
     else:
         system = load_system(args.file, overrides)
+    from dataclasses import replace
+
+    system.spec = replace(system.spec, limits=_with_timeouts(system.spec.limits, args))
     out = args.out or system.spec.output_dir or str(Path("out") / _folder_name(system.spec.name))
     formats = tuple(f.strip() for f in args.format.split(",")) if args.format else system.spec.formats
     unknown = [f for f in formats if f not in ("csv", "parquet")]
@@ -225,6 +234,36 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _seconds(text: str) -> float:
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text}")
+    return value
+
+
+def _timeout_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--timeout", type=_seconds, metavar="S",
+                   help="end a run that takes longer than S seconds of wall time (status 'timeout', exit 1; "
+                        "overrides the file's timeout)")
+    p.add_argument("--call-timeout", type=_seconds, metavar="S",
+                   help="end a run when one call into a participant (an FMU's doStep) takes longer than S seconds")
+
+
+def _with_timeouts(limits, args: argparse.Namespace):
+    from dataclasses import replace
+
+    if args.timeout is not None:
+        limits = replace(limits, run_timeout=args.timeout)
+    if args.call_timeout is not None:
+        limits = replace(limits, call_timeout=args.call_timeout)
+    return limits
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cosim",
@@ -267,6 +306,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=float, metavar="S",
                    help="communication step [s] (.ssp files without a step annotation)")
     p.add_argument("--stop", type=float, metavar="S", help="stop time [s] (.ssp files without a stopTime)")
+    _timeout_options(p)
+    p.add_argument("--isolate", action="store_true",
+                   help="run in a child process and report how it ended if an FMU crashes it (segfault, "
+                        "abort, exit): the signal, the participant and call in progress, the steps done")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser(
@@ -374,6 +417,7 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = None if argv is None else list(argv)[1:]  # the subcommand's own arguments
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="cosim: %(levelname)s: %(name)s: %(message)s")
     from cosim.errors import CosimError
@@ -383,9 +427,27 @@ def main(argv: list[str] | None = None) -> int:
     except CosimError as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"cosim {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # SIGINT, or RunInterrupted (SIGTERM, SIGHUP)
+        print(f"cosim {args.command}: {exc or 'interrupted'}", file=sys.stderr)
+        return getattr(exc, "exit_code", 130)
+    except BrokenPipeError:  # `cosim inspect X | head`: the reader has gone, nothing more to say
+        _silence_stdout()
+        return 1
+    except OSError as exc:  # unwritable --out, a folder given as a file, ...
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"cosim {args.command}: error: cannot use{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+
+
+def _silence_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null so that Python's flush at exit stays quiet."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

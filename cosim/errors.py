@@ -33,14 +33,23 @@ class Problem:
         return f"{where} {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
 
 
+MAX_LISTED_PROBLEMS = 50  # a message lists this many problems, then "... and N more"
+
+
 class ConfigError(CosimError):
-    """A run file, suite file or parameter set is invalid; lists every problem found at once."""
+    """A run file, suite file or parameter set is invalid; lists every problem found at once.
+
+    ``problems`` holds all of them; the message lists the first :data:`MAX_LISTED_PROBLEMS`.
+    """
 
     def __init__(self, problems: list[Problem]):
         self.problems = list(problems)
         count = len(self.problems)
         head = f"{count} problem{'s' if count != 1 else ''} found"
-        super().__init__(head + ":\n" + "\n".join(f"  {p}" for p in self.problems))
+        listed = [f"  {p}" for p in self.problems[:MAX_LISTED_PROBLEMS]]
+        if count > MAX_LISTED_PROBLEMS:
+            listed.append(f"  ... and {count - MAX_LISTED_PROBLEMS} more")
+        super().__init__(head + ":\n" + "\n".join(listed))
 
 
 class FMUError(CosimError):
@@ -151,3 +160,67 @@ def did_you_mean(name: str, choices) -> str:
 
     close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+class RunTimeout(BaseException):
+    """A run took longer than its ``timeout`` (the whole run, or one call into a participant).
+
+    A BaseException, like KeyboardInterrupt, so that no ``except Exception`` inside a participant
+    or controller swallows it. Attributes: ``limit`` ("run" or "call"), ``seconds`` (the limit),
+    ``participant`` and ``function`` (the call in progress, if known) and ``time`` [s] (the
+    communication point).
+    """
+
+    def __init__(self, limit: str = "run", seconds: float | None = None, participant: str | None = None,
+                 function: str | None = None, time: float | None = None):
+        self.limit = limit
+        self.seconds = seconds
+        self.participant = participant
+        self.function = function
+        self.time = time
+        super().__init__(self.describe())
+
+    def describe(self) -> str:
+        what = "the run" if self.limit == "run" else "one call"
+        text = f"timeout: {what} took longer than {self.seconds:g} s" if self.seconds else "timeout"
+        if self.participant:
+            text += f"; in progress: participant '{self.participant}'"
+            if self.function:
+                text += f", {self.function}"
+        if self.time is not None:
+            text += f" at t = {self.time:g} s"
+        return text
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """The process received SIGINT, SIGTERM or SIGHUP during a run. Attributes: ``signal_name``
+    (``"SIGTERM"``), ``exit_code`` (128 + the signal number, the shell's convention) and, when the
+    run guard saw it, the call in progress (``participant``, ``function``, ``time`` [s])."""
+
+    def __init__(self, signal_name: str = "SIGINT", exit_code: int = 130, participant: str | None = None,
+                 function: str | None = None, time: float | None = None):
+        self.signal_name = signal_name
+        self.exit_code = exit_code
+        self.participant = participant
+        self.function = function
+        self.time = time
+        text = f"interrupted by {signal_name}"
+        if participant:
+            text += f" during participant '{participant}'" + (f", {function}" if function else "")
+        if time is not None:
+            text += f" at t = {time:g} s"
+        super().__init__(text)
+
+
+class OutputBusyError(CosimError):
+    """Another cosim process is writing into the same results folder."""
+
+
+class ResultsWriteError(CosimError):
+    """A result file could not be written (disk full, read-only, removed folder). Attributes:
+    ``path`` and ``reason`` (the operating system's message)."""
+
+    def __init__(self, path, error: OSError):
+        self.path = str(path)
+        self.reason = error.strerror or str(error)
+        super().__init__(f"cannot write {self.path}: {self.reason}")

@@ -25,9 +25,13 @@ from importlib import metadata as _metadata
 from pathlib import Path
 from typing import Any
 
+from cosim.errors import ResultsWriteError, RunInterrupted, RunTimeout
 from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master.execution import Execution
 from cosim.observers import CsvSink, ParquetSink, Recorder
+from cosim.runtime.guard import RunGuard
+from cosim.runtime.isolate import child_reporter
+from cosim.runtime.lock import OutputLock
 from cosim.system.build import System
 
 _PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "osqp", "pandas", "pyarrow", "pyyaml", "matplotlib")
@@ -132,9 +136,28 @@ def strict_json(value: Any) -> Any:
 
 
 def _write_json(path: Path, data: dict) -> None:
+    """Write strict JSON atomically (a temporary file renamed into place); ResultsWriteError
+    (and no temporary file left) when the disk refuses."""
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(strict_json(data), indent=2, default=str, allow_nan=False) + "\n")
-    tmp.replace(path)
+    try:
+        tmp.write_text(json.dumps(strict_json(data), indent=2, default=str, allow_nan=False) + "\n")
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ResultsWriteError(path, exc) from None
+
+
+def _with_step_counter(bar, reporter):
+    """The progress callback that also stores the completed steps for an isolated run's parent."""
+    count = reporter.step_done
+    count(0)
+
+    def progress(step: int) -> None:
+        count(step)
+        bar(step)
+
+    progress.close = bar.close
+    return progress
 
 
 class _Progress:
@@ -159,65 +182,68 @@ class _Progress:
 
 
 def run_system(system: System, out_dir: Path | str | None = None, formats: tuple[str, ...] = ("csv",),
-               overrides: dict | None = None, progress: bool = False, chunk_rows: int = 500) -> RunResult:
+               overrides: dict | None = None, progress: bool = False, chunk_rows: int = 500,
+               hard_stop: bool = True) -> RunResult:
     """Run ``system``; write results and run.json into ``out_dir`` if given.
 
     A run error is not raised: it is returned in :attr:`RunResult.error` and recorded in
-    run.json, after the rows recorded up to the failure are on disk. Check ``result.ok``.
+    run.json, after the rows recorded up to the failure are on disk. Check ``result.ok``. A
+    timeout (``spec.limits``) is such an error (:class:`~cosim.errors.RunTimeout`, status
+    ``"timeout"``). An interrupt (SIGINT, SIGTERM, SIGHUP) is recorded (status ``"interrupted"``)
+    and raised. When the run is stuck in a call that does not return, the guard
+    (:mod:`cosim.runtime.guard`) writes what was recorded and run.json and ends the process
+    (``hard_stop=False``: it does not, for callers that must never exit).
+    Raises OutputBusyError if another process writes into ``out_dir``.
     """
+    out = Path(out_dir) if out_dir is not None else None
+    lock = OutputLock(out).acquire() if out is not None else None
+    try:
+        return _run(system, out, formats, overrides or {}, progress, chunk_rows, hard_stop)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: dict, progress: bool,
+         chunk_rows: int, hard_stop: bool) -> RunResult:
     spec = system.spec
     algorithm = FixedStepAlgorithm(system.participants, system.connections, spec.time.step,
                                    system.decimation, _recorded_by_participant(system.recorded),
                                    spec.algorithm, spec.on_nan)
-    out = Path(out_dir) if out_dir is not None else None
-    sinks = []
-    metadata = _metadata_of(system, algorithm, overrides or {})
-    columns = ["time", *system.recorded]
+    metadata = _metadata_of(system, algorithm, overrides)
     types = signal_types(system)
-    recorder = Recorder(algorithm, system.recorded, sinks, chunk_rows=chunk_rows, types=types)
+    recorder = Recorder(algorithm, system.recorded, [], chunk_rows=chunk_rows, types=types)
     execution = Execution(algorithm, spec.time.start, spec.time.stop, [recorder])  # checks the time grid
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        for stale in ("results.csv", "results.parquet", "metrics.json"):
-            (out / stale).unlink(missing_ok=True)
-        if "csv" in formats:
-            sinks.append(CsvSink(out / "results.csv", columns, types))
-        if "parquet" in formats:
-            sinks.append(ParquetSink(out / "results.parquet", columns, types))
+        recorder.sinks = _open_sinks(out, ["time", *system.recorded], types, formats)
         _write_json(out / "run.json", metadata)
-    recorder.sinks = sinks
+    run = _RunState(system, execution, recorder, metadata, out, child_reporter())
+    limits = spec.limits
+    guard = RunGuard(limits.run_timeout, limits.call_timeout, lambda: (execution.step_count, execution.time),
+                     run.hard_stop if hard_stop else None, report=run.reporter)
     bar = _Progress(execution.total_steps, spec.name, progress)
+    if run.reporter is not None:
+        bar = _with_step_counter(bar, run.reporter)
     wall = _time.perf_counter()
     error: BaseException | None = None
-    interrupted = False
     try:
-        execution.run(bar)
+        with guard:
+            execution.run(bar)
     except Exception as exc:  # any failure of a step is a failed run, recorded with its error
         error = exc
-    except BaseException as exc:  # KeyboardInterrupt, SystemExit: record, then let it through
-        error, interrupted = exc, True
+    except RunTimeout as exc:  # the guard's timeout: a failed run with its own status
+        guard.acknowledge()
+        error = guard.fired if isinstance(guard.fired, RunTimeout) else exc
+    except BaseException as exc:  # KeyboardInterrupt, RunInterrupted, SystemExit: record, then let it through
+        guard.acknowledge()
+        run.interrupted = True
+        error = exc
+        if isinstance(exc, KeyboardInterrupt) and isinstance(guard.fired, RunInterrupted):
+            error = guard.fired  # the same signal, as the guard saw it (with the call in progress)
         raise
     finally:
         bar.close()
-        termination = execution.termination
-        metadata.update(
-            status=("terminated" if termination is not None else "ok") if error is None
-            else ("interrupted" if interrupted else "failed"),
-            wall_time_s=round(_time.perf_counter() - wall, 6),
-            initialize_time_s=round(execution.initialize_seconds, 6),
-            step_time_s=round(max(execution.run_seconds - execution.initialize_seconds, 0.0), 6),
-            steps_completed=execution.step_count,
-            steps_total=execution.total_steps,
-            rows_recorded=recorder.rows,
-            results=[sink.path.name for sink in sinks],
-        )
-        if error is not None:
-            metadata["error"] = _error_record(error)
-        if termination is not None:
-            metadata["termination"] = {"participant": termination.participant, "function": termination.function,
-                                       "time": termination.time, "message": str(termination)}
-        if out is not None:
-            _write_json(out / "run.json", metadata)
+        run.finish(error, _time.perf_counter() - wall)
     frame = recorder.frame()
     metrics = None
     if error is None and spec.metrics is not None:
@@ -227,6 +253,98 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
         if out is not None:
             _write_json(out / "metrics.json", metrics)
     return RunResult(frame, metadata, out, error, metrics)
+
+
+def _open_sinks(out: Path, columns: list[str], types: dict[str, str], formats: tuple[str, ...]) -> list:
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("results.csv", "results.parquet", "metrics.json"):
+        (out / stale).unlink(missing_ok=True)
+    sinks = []
+    try:
+        if "csv" in formats:
+            sinks.append(CsvSink(out / "results.csv", columns, types))
+        if "parquet" in formats:
+            sinks.append(ParquetSink(out / "results.parquet", columns, types))
+    except OSError as exc:
+        for sink in sinks:
+            sink.close()
+        raise ResultsWriteError(getattr(exc, "filename", None) or out, exc) from None
+    return sinks
+
+
+def _status(error: BaseException | None, interrupted: bool, terminated: bool) -> str:
+    if error is None:
+        return "terminated" if terminated else "ok"
+    if isinstance(error, RunTimeout):
+        return "timeout"
+    return "interrupted" if interrupted else "failed"
+
+
+class _RunState:
+    """What the end of a run writes, from the run's thread (:meth:`finish`) or, when the run is
+    stuck in a call, from the guard's thread just before the process ends (:meth:`hard_stop`)."""
+
+    def __init__(self, system: System, execution: Execution, recorder: Recorder, metadata: dict, out: Path | None,
+                 reporter=None):
+        self.system, self.execution, self.recorder = system, execution, recorder
+        self.metadata, self.out = metadata, out
+        self.interrupted = False
+        self.reporter = reporter  # the progress record of an isolated run's child
+        if reporter is not None:
+            reporter(out=str(out) if out is not None else None, total=execution.total_steps, finished=False,
+                     start=execution.time_of(0), step_size=system.spec.time.step)
+
+    def _update(self, error: BaseException | None, wall: float) -> None:
+        execution, termination = self.execution, self.execution.termination
+        self.metadata.update(
+            status=_status(error, self.interrupted, termination is not None),
+            wall_time_s=round(wall, 6),
+            initialize_time_s=round(execution.initialize_seconds, 6),
+            step_time_s=round(max(execution.run_seconds - execution.initialize_seconds, 0.0), 6),
+            steps_completed=execution.step_count,
+            steps_total=execution.total_steps,
+            rows_recorded=self.recorder.rows,
+            results=[sink.path.name for sink in self.recorder.sinks],
+        )
+        if error is not None:
+            self.metadata["error"] = _error_record(error)
+        if termination is not None:
+            self.metadata["termination"] = {"participant": termination.participant, "function": termination.function,
+                                            "time": termination.time, "message": str(termination)}
+
+    def finish(self, error: BaseException | None, wall: float) -> None:
+        self._update(error, wall)
+        if self.out is not None:
+            _write_json(self.out / "run.json", self.metadata)
+        if self.reporter is not None:
+            self.reporter(finished=True, step=self.execution.step_count)
+
+    def hard_stop(self, status: str, error: BaseException) -> None:
+        """The run is stuck in a call that does not return: keep what was recorded, say why."""
+        self.interrupted = status == "interrupted"
+        started = self.metadata.get("started_at")
+        try:
+            self.recorder.simulation_ended(error)  # the partial chunk, and every sink closed
+        except Exception:  # noqa: BLE001 - the process ends next; keep what can be kept
+            pass
+        self._update(error, 0.0)
+        self.metadata["wall_time_s"] = None
+        self.metadata["stopped"] = "the process was ended by the run guard: a call did not return"
+        self.metadata.setdefault("started_at", started)
+        for participant in self.system.participants.values():
+            discard = getattr(participant, "discard_files", None)
+            if discard is not None:
+                discard()
+        where = f"; results so far in {self.out}" if self.out is not None else ""
+        try:
+            if self.out is not None:
+                _write_json(self.out / "run.json", self.metadata)
+        except ResultsWriteError as exc:
+            where += f" (run.json not written: {exc})"
+        if self.reporter is not None:
+            self.reporter(finished=True)
+        print(f"cosim: {error}: the call did not return, so the process ends here{where}", file=sys.stderr,
+              flush=True)
 
 
 def signal_types(system: System) -> dict[str, str]:

@@ -28,6 +28,18 @@ class TimeSpec:
 
 
 @dataclass(frozen=True)
+class Limits:
+    """What a run may take: ``run_timeout`` [s] of wall time for the whole run (load to
+    termination), ``call_timeout`` [s] for any one call into a participant (an FMU's doStep, a
+    controller's step), None for no limit; ``confirm_large``: the run file confirms a size cosim
+    would otherwise refuse as out of proportion (more than 10^9 steps)."""
+
+    run_timeout: float | None = None
+    call_timeout: float | None = None
+    confirm_large: bool = False
+
+
+@dataclass(frozen=True)
 class SignalSpec:
     """One output of a source participant."""
 
@@ -97,6 +109,7 @@ class RunSpec:
     metrics: dict[str, Any] | None = None  # {kind: ..., options}
     problems: tuple = ()  # structural problems, reported together with the build's
     broken: frozenset = frozenset()  # participants whose definition has a problem
+    limits: Limits = Limits()
 
     def participant(self, name: str) -> ParticipantSpec:
         return next(p for p in self.participants if p.name == name)

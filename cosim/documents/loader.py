@@ -4,6 +4,13 @@
 code execution) and returns plain dicts and lists subclassed as :class:`LineDict` /
 :class:`LineList`, which carry the 1-based line of the node and of each key or item, so the
 validator can say ``scenarios/x.yaml:14 connections[2].to: ...``.
+
+Bounds. Every document cosim reads (run files, suites, comparisons, plant definitions, ``--set``
+values) goes through :func:`parse_yaml`, which refuses, before anything is constructed, a text of
+more than :data:`MAX_BYTES`, a node graph that would expand to more than :data:`MAX_NODES` nodes
+(aliases counted as often as they are used: a "billion laughs" alias bomb of 1 KB expands to 10^9),
+nesting deeper than :data:`MAX_DEPTH` and recursive aliases (``&a [*a]``). :func:`load_yaml`
+reads at most ``MAX_BYTES + 1`` bytes of a regular file (``/dev/zero`` is refused, not read).
 """
 
 from __future__ import annotations
@@ -15,6 +22,10 @@ from typing import Any
 import yaml
 
 from cosim.errors import ConfigError, Problem
+
+MAX_BYTES = 16 * 1024 * 1024  # 16 MiB of YAML text
+MAX_NODES = 1_000_000  # scalars, sequences and mappings after alias expansion
+MAX_DEPTH = 100  # nesting of sequences and mappings
 
 
 class LineDict(dict):
@@ -90,10 +101,63 @@ _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _con
 _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 
 
+def _check_bounds(root: yaml.Node, source: str) -> None:
+    """Refuse a node graph that expands beyond MAX_NODES, nests deeper than MAX_DEPTH or refers to
+    itself (iterative: a deep document cannot exhaust the Python stack here)."""
+    sizes: dict[int, int] = {}  # id(node) -> expanded size, once known
+    open_nodes: set[int] = set()
+    stack: list[tuple[yaml.Node, int, bool]] = [(root, 1, False)]
+    while stack:
+        node, depth, children_done = stack.pop()
+        key = id(node)
+        if children_done:
+            open_nodes.discard(key)
+            if isinstance(node, yaml.MappingNode):
+                children = [n for pair in node.value for n in pair]
+            else:
+                children = node.value
+            size = 1 + sum(sizes[id(child)] for child in children)
+            sizes[key] = size
+            if size > MAX_NODES:
+                _refuse(source, node, f"the document expands to more than {MAX_NODES:,} nodes (through aliases "
+                                      f"or its size); cosim reads documents up to that size")
+            continue
+        if key in sizes:
+            continue
+        if key in open_nodes:
+            _refuse(source, node, "a recursive alias: a node contains itself")
+        if depth > MAX_DEPTH:
+            _refuse(source, node, f"nesting deeper than {MAX_DEPTH} levels")
+        if isinstance(node, yaml.ScalarNode):
+            sizes[key] = 1
+            continue
+        open_nodes.add(key)
+        stack.append((node, depth, True))
+        children = [n for pair in node.value for n in pair] if isinstance(node, yaml.MappingNode) else node.value
+        for child in children:
+            if id(child) in open_nodes:
+                _refuse(source, child, "a recursive alias: a node contains itself")
+            if id(child) not in sizes:
+                stack.append((child, depth + 1, False))
+
+
+def _refuse(source: str, node: yaml.Node, message: str) -> None:
+    raise ConfigError([Problem(source, node.start_mark.line + 1, "", message)])
+
+
 def parse_yaml(text: str, source: str) -> Any:
-    """Parse YAML text safely; a syntax error becomes a ConfigError with its line."""
+    """Parse YAML text safely within the bounds of the module docstring; a syntax error or a
+    document out of bounds becomes a ConfigError with its line."""
+    if len(text) > MAX_BYTES:
+        raise ConfigError([Problem(source, None, "", f"the document has {len(text):,} characters, more than the "
+                                                     f"{MAX_BYTES:,} cosim reads")])
+    loader = _LineLoader(text)
     try:
-        return yaml.load(text, Loader=_LineLoader)  # noqa: S506 - _LineLoader is a (C)SafeLoader
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_bounds(node, source)
+        return loader.construct_document(node)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
@@ -101,18 +165,36 @@ def parse_yaml(text: str, source: str) -> Any:
         raise ConfigError([Problem(source, line, "", f"YAML syntax error: {what}")]) from None
     except yaml.YAMLError as exc:
         raise ConfigError([Problem(source, None, "", f"YAML error: {exc}")]) from None
+    except RecursionError:
+        raise ConfigError([Problem(source, None, "", "the document nests too deeply to read")]) from None
+    finally:
+        loader.dispose()
+
+
+def read_text_bounded(path: Path, limit: int = MAX_BYTES) -> str:
+    """The UTF-8 text of the regular file ``path``, at most ``limit`` bytes; ConfigError for
+    anything else (missing, a folder or device, too large, not UTF-8, unreadable)."""
+    try:
+        if not path.is_file():
+            what = "file not found" if not path.exists() else "not a regular file (a folder, device or pipe)"
+            raise ConfigError([Problem(str(path), None, "", what)])
+        with open(path, "rb") as stream:
+            data = stream.read(limit + 1)
+    except OSError as exc:
+        raise ConfigError([Problem(str(path), None, "", f"cannot read file: {exc.strerror or exc}")]) from None
+    if len(data) > limit:
+        raise ConfigError([Problem(str(path), None, "", f"the file is larger than the {limit:,} bytes cosim reads")])
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError([Problem(str(path), None, "", f"not UTF-8 text (byte {exc.start}: "
+                                                        f"{data[exc.start:exc.start + 1]!r})")]) from None
 
 
 def load_yaml(path: Path | str) -> Any:
-    """Read and parse a YAML file; ConfigError if it is missing, unreadable or malformed."""
+    """Read and parse a YAML file; ConfigError if it is missing, unreadable, out of bounds or malformed."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError([Problem(str(path), None, "", "file not found")]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError([Problem(str(path), None, "", f"cannot read file: {exc}")]) from None
-    return parse_yaml(text, str(path))
+    return parse_yaml(read_text_bounded(path), str(path))
 
 
 def _plain(value: Any) -> Any:

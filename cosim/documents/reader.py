@@ -171,5 +171,34 @@ class DocumentReader:
             if not dot or not participant or not parameter:
                 self.add(join(join(path, key), str(name)), value.line_of(name), "expected participant.parameter")
                 continue
+            problem = value_shape_problem(item)
+            if problem:
+                self.add(join(join(path, key), str(name)), value.line_of(name), problem)
+                continue
             result.setdefault(participant, {})[parameter] = list(item) if isinstance(item, list) else item
         return result
+
+
+MAX_VALUE_ELEMENTS = 100_000  # elements of one parameter value (an array's start values)
+
+
+def value_shape_problem(value: Any) -> str | None:
+    """Why ``value`` cannot be a parameter value, or None: a scalar (number, string, boolean) or
+    a list, nested at most 3 deep, of at most MAX_VALUE_ELEMENTS scalars."""
+    count = 0
+    stack = [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, list):
+            if depth >= 3:
+                return "expected a value or a list of values (nested at most 3 deep for a matrix)"
+            stack.extend((child, depth + 1) for child in item)
+        elif isinstance(item, dict):
+            return "expected a value or a list of values, got a mapping"
+        elif item is not None and not isinstance(item, (bool, int, float, str)):
+            return f"expected a number, string or boolean, got {describe(item)}"
+        else:
+            count += 1
+            if count > MAX_VALUE_ELEMENTS:
+                return f"a value of more than {MAX_VALUE_ELEMENTS:,} elements"
+    return None

@@ -105,9 +105,15 @@ class Recorder:
         block = Block(self._chunk[: self._fill].copy(), self._value_chunk, self.layout)
         self._value_chunk = [[] for _ in self._value_chunk]
         self._chunks.append(block)
-        for sink in self.sinks:
-            sink.write(block)
         self._fill = 0
+        first = None
+        for sink in self.sinks:  # every sink gets the chunk, even if another one fails
+            try:
+                sink.write(block)
+            except Exception as exc:
+                first = first or exc
+        if first is not None:
+            raise first
 
     def simulation_initialized(self, step: int, time: float) -> None:
         self._bind()
@@ -117,11 +123,20 @@ class Recorder:
         self._record(time)
 
     def simulation_ended(self, error: BaseException | None) -> None:
+        """Write the partial last chunk and close every sink (idempotent: a hard stop may call it
+        from another thread); raises the first write error after closing them all."""
+        first = None
         try:
             self._flush()
-        finally:
-            for sink in self.sinks:
+        except Exception as exc:
+            first = exc
+        for sink in self.sinks:
+            try:
                 sink.close()
+            except Exception as exc:
+                first = first or exc
+        if first is not None and error is None:
+            raise first
 
     def _blocks(self) -> list[Block]:
         pending = [Block(self._chunk[: self._fill], self._value_chunk, self.layout)] if self._fill else []

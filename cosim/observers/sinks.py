@@ -14,10 +14,13 @@ of its FMI type's native type (int8 .. uint64, float32 / float64, bool, string, 
 from __future__ import annotations
 
 import csv
+import os
+import shutil
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Protocol
 
+from cosim.errors import ResultsWriteError
 from cosim.master.values import FMI_TYPES
 
 
@@ -53,8 +56,30 @@ class CsvSink:
                     for c in columns)
         self._stream = open(self.path, "w", newline="")
         self._writer = csv.writer(self._stream, quoting=csv.QUOTE_NONNUMERIC if texts else csv.QUOTE_MINIMAL)
-        self._writer.writerow(columns)
-        self._stream.flush()
+        self._good = 0  # the file's length after the last chunk that reached the disk whole
+        self._append([columns])
+
+    def _append(self, rows: list[list]) -> None:
+        if self._stream.closed:
+            return  # broken by an earlier failed write: the file keeps its whole chunks
+        try:
+            self._writer.writerows(rows)
+            self._stream.flush()
+            self._good = self._stream.tell()
+        except OSError as exc:
+            self._torn()
+            raise ResultsWriteError(self.path, exc) from None
+
+    def _torn(self) -> None:
+        """After a failed write (disk full): cut the file back to its last whole chunk."""
+        try:
+            self._stream.close()
+        except OSError:
+            pass
+        try:
+            os.truncate(self.path, self._good)
+        except OSError:
+            pass
 
     def write(self, block) -> None:
         rows = block.rows()
@@ -62,19 +87,25 @@ class CsvSink:
             for row in rows:
                 for i, convert in self._convert:
                     row[i] = convert(row[i])
-        self._writer.writerows(rows)
-        self._stream.flush()
+        self._append(rows)
 
     def close(self) -> None:
         if not self._stream.closed:
             self._stream.close()
 
 
-class ParquetSink:
-    """Parquet with one row group per chunk (pyarrow); the file is valid after :meth:`close`.
+PARTS_SUFFIX = ".parts"  # results.parquet.parts/: the chunks of a Parquet result until the run ends
 
-    A Parquet file's footer is written on close, so the sink is closed in every case, including
-    a failed run (the :class:`~cosim.observers.Recorder` does that).
+
+class ParquetSink:
+    """Parquet that survives a crash: every chunk is its own file while the run goes on.
+
+    A Parquet file is readable only once its footer is written, at the end. So each chunk goes to
+    ``results.parquet.parts/part-000000.parquet`` (written under a temporary name and renamed:
+    a part is complete or absent), and :meth:`close` merges the parts, in order, into
+    ``results.parquet`` and removes the folder. After a crash (SIGKILL, a segfault) the parts
+    folder remains with every full chunk: ``pandas.read_parquet("results.parquet.parts")`` reads
+    it as one table, as does :func:`cosim.report.results.read_results`.
     """
 
     def __init__(self, path: Path, columns: list[str], types: Mapping[str, str] | None = None):
@@ -82,23 +113,68 @@ class ParquetSink:
         import pyarrow.parquet as pq
 
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._pa = pa
+        self.parts = self.path.with_name(self.path.name + PARTS_SUFFIX)
+        self.parts.mkdir(parents=True, exist_ok=True)
+        for stale in self.parts.glob("part-*"):
+            stale.unlink()
+        self._pa, self._pq = pa, pq
         self._columns = columns
         types = dict(types or {})
         self._types = [getattr(pa, FMI_TYPES.get(types.get(c, "Float64"), FMI_TYPES["Float64"]).arrow)()
                        for c in columns]
         self._schema = pa.schema(list(zip(columns, self._types)))
-        self._writer = pq.ParquetWriter(self.path, self._schema)
+        self._count = 0
+        self._closed = False
+
+    def _part(self, index: int) -> Path:
+        return self.parts / f"part-{index:06d}.parquet"
 
     def write(self, block) -> None:
         arrays = []
         for (lane, j), arrow_type in zip(block.layout, self._types):
             data = block.real[:, j] if lane == "real" else block.values[j]
             arrays.append(self._pa.array(data, type=arrow_type))
-        self._writer.write_table(self._pa.Table.from_arrays(arrays, schema=self._schema))
+        table = self._pa.Table.from_arrays(arrays, schema=self._schema)
+        target = self._part(self._count)
+        tmp = target.with_suffix(".tmp")
+        try:
+            self._pq.write_table(table, tmp)
+            os.replace(tmp, target)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise ResultsWriteError(target, exc) from None
+        self._count += 1
 
     def close(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+        """Merge the parts into ``results.parquet`` (the parts stay if that fails)."""
+        if self._closed:
+            return
+        self._closed = True
+        merge_parquet_parts(self.path, self._schema)
+
+
+def merge_parquet_parts(path: Path, schema=None) -> bool:
+    """Merge ``<path>.parts/part-*.parquet`` in order into ``path`` and remove the parts folder;
+    False if there is no parts folder. Used when a sink closes, and by ``cosim run --isolate``
+    after the run's process died."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    parts_dir = path.with_name(path.name + PARTS_SUFFIX)
+    if not parts_dir.is_dir():
+        return False
+    parts = sorted(parts_dir.glob("part-*.parquet"))
+    if schema is None and parts:
+        schema = pq.read_schema(parts[0])
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        if schema is not None:
+            with pq.ParquetWriter(tmp, schema) as writer:
+                for part in parts:
+                    writer.write_table(pq.read_table(part, schema=schema))
+            os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ResultsWriteError(path, exc) from None
+    shutil.rmtree(parts_dir, ignore_errors=True)
+    return True

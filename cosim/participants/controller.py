@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from cosim.errors import ControllerError
+from cosim.master.calls import label_calls
 from cosim.master.participant import Buffers, Variable
 
 
@@ -35,6 +36,8 @@ class ControllerParticipant:
         self.outputs = {s.name: Variable(s.name, "output", "Real", s.unit, s.description, s.start,
                                          "discrete", input_names) for s in controller.outputs}
         self.buffers = Buffers([], [])
+        what = registered_name or type(controller).__name__
+        label_calls(self, name, {"setup": f"{what}.reset", "do_step": f"{what}.step"})
 
     def expose(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
         self.buffers = Buffers(inputs, outputs)

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import FMICallError, FMUError, TerminationRequested
+from cosim.master.calls import label_calls
 from cosim.master.participant import Buffers, Variable
 from cosim.master.values import value_problem
 from cosim.participants import fmu_pool
@@ -155,6 +156,16 @@ class FMUParticipant:
         self._failed = False
         self.buffers = Buffers([], [])
         self._exchange: Exchange | None = None
+        label_calls(self, name, self._call_labels())
+
+    def _call_labels(self) -> dict[str, str]:
+        """What each participant method calls in the FMU, as named in tracebacks and timeouts."""
+        fmi = "fmi" if self.fmi_version == 1 else f"fmi{self.fmi_version}"
+        real = {1: "SetReal", 2: "SetReal", 3: "SetFloat64"}[self.fmi_version]
+        return {"setup": f"{fmi}Instantiate / {'Initialize' if self.fmi_version == 1 else 'EnterInitializationMode'}",
+                "set_inputs": f"{fmi}{real} (inputs)", "get_outputs": f"{fmi}{real.replace('Set', 'Get')} (outputs)",
+                "start": f"{fmi}{'Initialize' if self.fmi_version == 1 else 'ExitInitializationMode'}",
+                "do_step": f"{fmi}DoStep", "terminate": f"{fmi}Terminate"}
 
     def _check_interface(self) -> None:
         if not self.info.has_co_simulation:
@@ -459,6 +470,13 @@ class FMUParticipant:
     def _pool_key(self) -> str:
         # an instance keeps the loggingOn it was instantiated with: part of what may be reused
         return f"{self.info.sha256}:{self.interface}:{int(self.logging_on)}"
+
+    def discard_files(self) -> None:
+        """Remove the extraction folder without calling into the FMU (a hard stop: the FMU may
+        be stuck in a call, and the process ends next), and those of the process' FMU pool."""
+        if self._unzip_dir is not None:
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+        fmu_pool.discard_files()
 
     def abandon(self) -> None:
         """The run failed: free this instance at terminate instead of keeping it for reuse."""

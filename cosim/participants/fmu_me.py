@@ -52,6 +52,12 @@ class ModelExchangeParticipant(FMUParticipant):
 
     interface = "model-exchange"
 
+    def _call_labels(self) -> dict[str, str]:
+        labels = super()._call_labels()
+        fmi = "fmi" if self.fmi_version == 1 else f"fmi{self.fmi_version}"
+        labels["do_step"] = f"CVode integration with {fmi} Model Exchange calls"
+        return labels
+
     def _check_interface(self) -> None:
         if not self.info.has_model_exchange:
             raise FMUError(f"participant '{self.name}': {self.path.name} has no Model Exchange interface "

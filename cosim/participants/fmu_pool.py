@@ -89,6 +89,14 @@ def clear() -> None:
     _free.clear()
 
 
+def discard_files() -> None:
+    """Remove the pooled extraction folders without calling into any FMU (a process about to
+    end by ``os._exit``, whose FMU may be stuck)."""
+    for entries in _free.values():
+        for entry in entries:
+            shutil.rmtree(entry.unzip_dir, ignore_errors=True)
+
+
 def statistics() -> dict[str, int]:
     """Loads and reuses since the process started, and the instances pooled now."""
     return {**_stats, "pooled": sum(len(entries) for entries in _free.values())}

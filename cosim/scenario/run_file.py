@@ -23,6 +23,7 @@ types only; :mod:`cosim.system.build` checks what needs the FMUs and controllers
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -32,13 +33,14 @@ from cosim.description.run import (
     NAME_PATTERN,
     PROFILE_KINDS,
     ConnectionSpec,
+    Limits,
     ParticipantSpec,
     RunSpec,
     SignalSpec,
     TimeSpec,
 )
-from cosim.documents.loader import LineDict, load_yaml, parse_yaml
-from cosim.documents.reader import DocumentReader, describe, join
+from cosim.documents.loader import LineDict, parse_yaml, read_text_bounded
+from cosim.documents.reader import DocumentReader, describe, join, value_shape_problem
 
 
 def _parameters(reader: DocumentReader, node: LineDict, path: str) -> dict[str, Any]:
@@ -52,8 +54,9 @@ def _parameters(reader: DocumentReader, node: LineDict, path: str) -> dict[str, 
     result = {}
     for key, item in value.items():
         reader.lines[join(p, str(key))] = value.line_of(key)
-        if isinstance(item, dict):
-            reader.add(join(p, str(key)), value.line_of(key), "expected a value, got a mapping")
+        problem = value_shape_problem(item)
+        if problem:
+            reader.add(join(p, str(key)), value.line_of(key), problem)
             continue
         result[str(key)] = list(item) if isinstance(item, list) else item
     return result
@@ -214,9 +217,15 @@ def _connection(reader: DocumentReader, node: Any, path: str, line: int | None) 
     if convert == "auto" and explicit:
         reader.add(join(path, "convert"), node.line_of("convert"),
                    f"convert: auto takes the conversion from the units; remove {' and '.join(explicit)} or convert")
-    return ConnectionSpec(path, source or "", target or "",
-                          reader.number(node, "scale", path, default=1.0),
-                          reader.number(node, "offset", path, default=0.0), convert, bool(explicit))
+    factors = {}
+    for key, default in (("scale", 1.0), ("offset", 0.0)):
+        value = reader.number(node, key, path, default=default)
+        if value is not None and not math.isfinite(value):
+            reader.add(join(path, key), node.line_of(key), f"must be a finite number, got {value}")
+            value = default
+        factors[key] = value
+    return ConnectionSpec(path, source or "", target or "", factors["scale"], factors["offset"], convert,
+                          bool(explicit))
 
 
 def _metrics(reader: DocumentReader, top: LineDict) -> dict[str, Any] | None:
@@ -254,7 +263,7 @@ def parse_run(data: Any, file: Path, text: str = "") -> RunSpec:
     reader = DocumentReader(str(file))
     top = reader.mapping(data, "", getattr(data, "line", 1), required=("time", "participants"),
                          optional=("name", "description", "algorithm", "on_nan", "connections",
-                                   "record", "output", "metrics"))
+                                   "record", "output", "metrics", "timeout", "confirm_large"))
     if top is None:
         reader.raise_if_problems()
     base = file.parent
@@ -314,19 +323,40 @@ def parse_run(data: Any, file: Path, text: str = "") -> RunSpec:
     on_nan = reader.string(top, "on_nan", "", default="fail", choices=("fail", "warn"))
     output_dir = reader.string(onode, "dir", "output")
     metrics = _metrics(reader, top)
+    limits = read_limits(reader, top)
     return RunSpec(
         file=file, text=text, name=name, description=description, time=TimeSpec(start, stop, step),
         algorithm=algorithm, on_nan=on_nan, participants=tuple(participants),
         connections=tuple(connections), record=None if record is None else tuple(record),
         output_dir=output_dir, formats=tuple(formats), lines=reader.lines,
-        problems=tuple(reader.problems), broken=frozenset(broken), metrics=metrics)
+        problems=tuple(reader.problems), broken=frozenset(broken), metrics=metrics, limits=limits)
+
+
+def read_limits(reader: DocumentReader, top: LineDict) -> Limits:
+    """``timeout: 60`` (the whole run, seconds) or ``timeout: {run: 60, call: 5}`` (``call``: any
+    one call into a participant), and ``confirm_large: true``; shared by run files and suites."""
+    run_timeout = call_timeout = None
+    node = top.get("timeout")
+    if isinstance(node, dict):
+        tnode = reader.mapping(node, "timeout", top.line_of("timeout"), optional=("run", "call"))
+        run_timeout = reader.number(tnode, "run", "timeout", positive=True)
+        call_timeout = reader.number(tnode, "call", "timeout", positive=True)
+    elif "timeout" in top:
+        run_timeout = reader.number(top, "timeout", "", positive=True)
+    for key, value in (("timeout.run" if isinstance(node, dict) else "timeout", run_timeout),
+                       ("timeout.call", call_timeout)):
+        if value is not None and not math.isfinite(value):
+            reader.add(key, top.line_of("timeout"), f"must be a finite number of seconds, got {value}")
+    confirm = reader.boolean(top, "confirm_large", "", default=False)
+    return Limits(run_timeout if run_timeout and math.isfinite(run_timeout) else None,
+                  call_timeout if call_timeout and math.isfinite(call_timeout) else None, bool(confirm))
 
 
 def load_run(path: Path | str) -> RunSpec:
     """Read, parse and structurally validate a run file."""
     path = Path(path)
-    data = load_yaml(path)
-    return parse_run(data, path, path.read_text(encoding="utf-8"))
+    text = read_text_bounded(path)
+    return parse_run(parse_yaml(text, str(path)), path, text)
 
 
 def parse_run_text(text: str, file: Path | str) -> RunSpec:

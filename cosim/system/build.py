@@ -22,6 +22,9 @@ from cosim.participants.fmu_archive import FMUInfo
 from cosim.system.participant_builders import build_controller, build_fmu, build_source
 
 
+MAX_STEPS = 10**9  # more communication steps than this need confirm_large: true
+
+
 @dataclass
 class System:
     """A checked run: participants, resolved connections and how to step and record them."""
@@ -68,6 +71,10 @@ def _time_grid(spec: RunSpec, out: _Collector) -> tuple[int | None, int | None]:
         if base is not None and span > 0 and span % base:
             out.add("time.stop", f"the run length {span / 1e9:g} s is not a whole number of communication "
                                  f"steps of {base / 1e9:g} s")
+        elif base is not None and span // base > MAX_STEPS and not spec.limits.confirm_large:
+            out.add("time.stop", f"{span // base:.3g} communication steps ({span / 1e9:g} s of {base / 1e9:g} s) "
+                                 f"are out of proportion (more than {MAX_STEPS:.0e}); if that is meant, "
+                                 f"confirm with 'confirm_large: true'")
     return base, span
 
 

@@ -36,6 +36,7 @@ import functools
 import hashlib
 import itertools
 import json
+import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -43,15 +44,17 @@ from typing import Any
 
 import numpy as np
 
-from cosim.description.run import ConnectionSpec, RunSpec
-from cosim.documents.loader import LineDict, load_yaml
+from cosim.description.run import ConnectionSpec, Limits, RunSpec
+from cosim.documents.loader import LineDict, load_yaml, read_text_bounded
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem
 from cosim.participants.fmu_archive import sha256_of
-from cosim.scenario.run_file import parse_run_text
+from cosim.scenario.run_file import parse_run_text, read_limits
 from cosim.validate.criteria import Criterion, CriterionError, parse_criterion
 
 _VARIANT_KEYS = ("label", "set", "fmu", "connect", "run")
+MAX_RUNS = 100_000  # a suite of more runs needs confirm_large: true
+MAX_RUNS_CONFIRMED = 10_000_000  # never more (the run list alone would not fit in memory)
 
 
 @dataclass(frozen=True)
@@ -77,6 +80,7 @@ class RunTask:
     fmus: dict[str, str]
     connects: tuple[tuple[str, str], ...]
     digest: str
+    limits: Limits = Limits()  # the suite's timeouts, applied to the run (the stricter of both)
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,7 @@ class Suite:
     description: str
     criteria: tuple[Criterion, ...]
     runs: tuple[RunTask, ...]
+    limits: Limits = Limits()
 
 
 @functools.lru_cache(maxsize=32)
@@ -104,8 +109,18 @@ def apply_variant(spec: RunSpec, task: RunTask) -> RunSpec:
     for index, (source, target) in enumerate(task.connects):
         connections = [c for c in connections if c.target != target]
         connections.append(ConnectionSpec(f"connect[{index}]", source, target))
-    spec = replace(spec, participants=participants, connections=tuple(connections))
+    spec = replace(spec, participants=participants, connections=tuple(connections),
+                   limits=stricter_limits(spec.limits, task.limits))
     return apply_overrides(spec, task.overrides) if task.overrides else spec
+
+
+def stricter_limits(a: Limits, b: Limits) -> Limits:
+    """The smaller of each timeout (None: no limit); large runs confirmed by either."""
+    def least(x, y):
+        return y if x is None else x if y is None else min(x, y)
+
+    return Limits(least(a.run_timeout, b.run_timeout), least(a.call_timeout, b.call_timeout),
+                  a.confirm_large or b.confirm_large)
 
 
 # -- reading the suite file ------------------------------------------------------------------
@@ -160,7 +175,7 @@ def _parameter_values(reader: DocumentReader, node: LineDict, path: str) -> list
             return []
         num = reader.get(r, "num", sub, (int,), "an integer >= 1")
         start, stop = reader.number(r, "start", sub), reader.number(r, "stop", sub)
-        if num is None or start is None or stop is None or num < 1:
+        if num is None or start is None or stop is None or num < 1 or not _axis_size_ok(reader, num, sub, r):
             return []
         return [float(v) for v in np.linspace(start, stop, num)]
     r = reader.mapping(node["random"], sub, node.line_of("random"), required=("samples", "seed"),
@@ -170,7 +185,7 @@ def _parameter_values(reader: DocumentReader, node: LineDict, path: str) -> list
     samples = reader.get(r, "samples", sub, (int,), "an integer >= 1")
     seed = reader.get(r, "seed", sub, (int,), "an integer")
     distribution = reader.string(r, "distribution", sub, default="uniform", choices=("uniform", "normal"))
-    if samples is None or seed is None or samples < 1:
+    if samples is None or seed is None or samples < 1 or not _axis_size_ok(reader, samples, sub, r):
         return []
     rng = np.random.default_rng(seed)
     if distribution == "uniform":
@@ -184,6 +199,14 @@ def _parameter_values(reader: DocumentReader, node: LineDict, path: str) -> list
         reader.add(sub, r.line, "normal sampling needs mean and std")
         return []
     return [float(v) for v in rng.normal(mean, std, samples)]
+
+
+def _axis_size_ok(reader: DocumentReader, count: int, path: str, node: LineDict) -> bool:
+    if count > MAX_RUNS_CONFIRMED:
+        reader.add(path, node.line, f"{count:,} values on one axis: more than the {MAX_RUNS_CONFIRMED:,} runs a suite "
+                                    f"may have")
+        return False
+    return True
 
 
 def _axis(reader: DocumentReader, name: str, node: Any, path: str, line: int | None, base: Path) -> list[Variant]:
@@ -309,7 +332,7 @@ def load_suite(path: Path | str) -> Suite:
     data = load_yaml(path)
     reader = DocumentReader(str(path))
     top = reader.mapping(data, "", getattr(data, "line", 1), required=("base", "criteria"),
-                         optional=("name", "description", "matrix"))
+                         optional=("name", "description", "matrix", "timeout", "confirm_large"))
     if top is None:
         reader.raise_if_problems()
     base_dir = path.parent
@@ -318,8 +341,15 @@ def load_suite(path: Path | str) -> Suite:
     if base_path is not None and not base_path.exists():
         reader.add("base", top.line_of("base"), f"run file not found: {base_path}")
     criteria = _criteria(reader, top)
+    limits = read_limits(reader, top)
     blocks = _matrix(reader, top, base_dir)
     reader.raise_if_problems()
+    size = sum(math.prod(len(variants) for _, variants in axes) for axes in blocks)
+    if size > MAX_RUNS_CONFIRMED or (size > MAX_RUNS and not limits.confirm_large):
+        hint = "" if size > MAX_RUNS_CONFIRMED else "; if that is meant, confirm with 'confirm_large: true'"
+        reader.add("matrix", top.line_of("matrix"), f"the matrix expands to {size:,} runs, out of proportion "
+                                                    f"(more than {MAX_RUNS if hint else MAX_RUNS_CONFIRMED:,}){hint}")
+        reader.raise_if_problems()
     texts: dict[str, str] = {}
     runs: list[RunTask] = []
     for axes in blocks:
@@ -327,12 +357,12 @@ def load_suite(path: Path | str) -> Suite:
             variant = _combine(list(combination))
             run_file = variant.run_file or str(base_path)
             if run_file not in texts:
-                texts[run_file] = Path(run_file).read_text(encoding="utf-8")
+                texts[run_file] = read_text_bounded(Path(run_file))
             fields_ = dict(run_file=Path(run_file).name, run_text=texts[run_file], overrides=variant.overrides,
                            fmus={k: Path(v).name for k, v in variant.fmus.items()}, connects=variant.connects)
             spec = parsed_run(texts[run_file], run_file)
             task = RunTask(variant.label or "base", tuple((n, v.label) for n, v in combination), run_file,
-                           texts[run_file], variant.overrides, variant.fmus, variant.connects, "")
+                           texts[run_file], variant.overrides, variant.fmus, variant.connects, "", limits)
             digest = _digest(fields_, apply_variant(spec, task)) if not spec.problems else "invalid"
             runs.append(replace(task, digest=digest))
     if not runs:
@@ -343,7 +373,7 @@ def load_suite(path: Path | str) -> Suite:
         reader.add("matrix", top.line_of("matrix"), f"two runs would be labelled '{duplicate}'")
     reader.raise_if_problems()
     return Suite(path, reader.string(top, "name", "", default=path.stem) or path.stem,
-                 reader.string(top, "description", "", default="") or "", tuple(criteria), tuple(runs))
+                 reader.string(top, "description", "", default="") or "", tuple(criteria), tuple(runs), limits)
 
 
 def check_suite(suite: Suite) -> None:

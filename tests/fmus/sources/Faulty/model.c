@@ -1,7 +1,10 @@
 /* Faulty: a test FMU that fails on purpose (see model.yaml). Not a plant. */
+#define _POSIX_C_SOURCE 200809L /* pause() */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+
+#include <unistd.h>
 
 #include "model.h"
 
@@ -20,6 +23,9 @@ size_t model_fault_overrun(const ModelVariables *mv, unsigned int vr) {
 
 void model_step(ModelVariables *mv, double time, double h) {
     if (time + h >= mv->abort_at - 1e-12) abort(); /* a crashing FMU, on purpose */
+    if (time + h >= mv->segfault_at - 1e-12) *(volatile int *)0 = 1; /* a segfault, on purpose */
+    if (time + h >= mv->exit_at - 1e-12) exit(3);
+    while (time + h >= mv->hang_at - 1e-12) pause(); /* a call that never returns */
     mv->integral += h * mv->u;
 }
 

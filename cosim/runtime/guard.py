@@ -1,0 +1,188 @@
+"""The guard of a run in this process: timeouts, signals, and a hard stop when the run is stuck.
+
+Python can interrupt Python code, but not a C function: while an FMU's ``doStep`` runs (a ctypes
+call, which releases the GIL), a signal handler or an exception waits until the call returns, and
+a call that never returns holds the run for ever. :class:`RunGuard` watches the run from a
+second thread:
+
+* **Timeouts.** ``run_timeout`` [s] for the whole run, ``call_timeout`` [s] for any one call into
+  a participant: every ``poll`` seconds the thread looks at the main thread's stack for the
+  labelled participant call in progress (:mod:`cosim.master.calls`) and the execution's step; if
+  the same call has been in progress longer than ``call_timeout``, or the run longer than
+  ``run_timeout``, it raises :class:`~cosim.errors.RunTimeout` in the main thread (an
+  asynchronous exception, delivered as soon as that thread runs Python again).
+* **Signals.** SIGTERM and SIGHUP raise :class:`~cosim.errors.RunInterrupted` as SIGINT raises
+  KeyboardInterrupt; ``signal.set_wakeup_fd`` lets the thread see any of the three even while the
+  main thread is inside a C call.
+* **Hard stop.** If the main thread has not taken up the timeout or the signal after ``grace``
+  seconds (it is stuck in C), the thread calls ``hard_stop(status, error)``: the runner's function
+  that writes what was recorded and run.json from this thread and ends the process with
+  ``os._exit`` (nothing else can end a thread that is stuck in C).
+
+The main thread calls :meth:`RunGuard.acknowledge` as soon as it handles the exception, which
+cancels the hard stop. Used as a context manager around the stepping of one run.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+from collections.abc import Callable
+
+from cosim.errors import RunInterrupted, RunTimeout
+from cosim.master.calls import call_in_progress
+
+_HANDLED_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
+def _raise_in_thread(thread_id: int, exception: type[BaseException] | None) -> None:
+    """Schedule ``exception`` (a class) in the thread, or clear a scheduled one (None)."""
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread_id),
+                                               ctypes.py_object(exception) if exception else None)
+
+
+def _interrupted(signum: int, frame) -> None:
+    name = signal.Signals(signum).name
+    raise RunInterrupted(name, 128 + signum)
+
+
+class RunGuard:
+    """See the module docstring. ``progress()`` returns ``(step, time [s])`` of the execution."""
+
+    def __init__(self, run_timeout: float | None, call_timeout: float | None,
+                 progress: Callable[[], tuple[int, float]],
+                 hard_stop: Callable[[str, BaseException], None] | None = None,
+                 grace: float = 2.0, poll: float = 0.05, report: Callable[..., None] | None = None):
+        self.run_timeout = run_timeout
+        self.call_timeout = call_timeout
+        self.progress = progress
+        self.hard_stop = hard_stop
+        self.report = report  # called every poll with step, time, participant, call (cosim run --isolate)
+        self.grace = grace
+        self.poll = poll if call_timeout is None else min(poll, call_timeout / 10)
+        if report is not None:
+            self.poll = min(self.poll, 0.01)  # the record a crash report relies on: at most 10 ms old
+        self.fired: BaseException | None = None  # the RunTimeout / RunInterrupted of this run
+        self._acknowledged = threading.Event()
+        self._stopped = threading.Event()
+        self._lock = threading.Lock()
+        self._main_id = threading.main_thread().ident
+        self._target_id: int | None = None
+        self._thread: threading.Thread | None = None
+        self._wakeup: tuple[socket.socket, socket.socket] | None = None
+        self._previous_fd = -1
+        self._previous_handlers: dict[int, object] = {}
+
+    # -- context -------------------------------------------------------------------------------
+
+    def __enter__(self) -> RunGuard:
+        self._target_id = threading.get_ident()
+        self._started = time.monotonic()
+        if self._target_id == self._main_id:  # signals reach the main thread only
+            self._install_signals()
+        if self.run_timeout or self.call_timeout or self._wakeup is not None or self.report is not None:
+            self._thread = threading.Thread(target=self._watch, name="cosim-run-guard", daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        with self._lock:
+            self._stopped.set()
+            if self.fired is not None and not self._acknowledged.is_set() and self._target_id is not None:
+                _raise_in_thread(self._target_id, None)  # fired as the run ended: not delivered
+        if self._thread is not None:
+            self._thread.join()
+        self._restore_signals()
+
+    def acknowledge(self) -> None:
+        """The run's thread handles the timeout or interrupt itself: no hard stop."""
+        self._acknowledged.set()
+
+    # -- signals -------------------------------------------------------------------------------
+
+    def _install_signals(self) -> None:
+        try:
+            reader, writer = socket.socketpair()
+            reader.setblocking(False)
+            writer.setblocking(False)
+            self._previous_fd = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+        except (ValueError, OSError):  # not the main thread of the main interpreter
+            return
+        self._wakeup = (reader, writer)
+        for signum in _HANDLED_SIGNALS:
+            self._previous_handlers[signum] = signal.signal(signum, _interrupted)
+
+    def _restore_signals(self) -> None:
+        for signum, handler in self._previous_handlers.items():
+            signal.signal(signum, handler)
+        self._previous_handlers.clear()
+        if self._wakeup is not None:
+            signal.set_wakeup_fd(self._previous_fd)
+            for end in self._wakeup:
+                end.close()
+            self._wakeup = None
+
+    def _received_signal(self) -> int | None:
+        if self._wakeup is None:
+            return None
+        try:
+            data = self._wakeup[0].recv(64)
+        except (BlockingIOError, OSError):
+            return None
+        relevant = [s for s in data if s in (signal.SIGINT, *_HANDLED_SIGNALS)]
+        return relevant[-1] if relevant else None
+
+    # -- the watching thread -------------------------------------------------------------------
+
+    def _in_progress(self) -> tuple[str, str] | None:
+        frame = sys._current_frames().get(self._target_id)
+        return call_in_progress(frame)
+
+    def _watch(self) -> None:
+        deadline_at: float | None = None  # when the fired exception must have been taken up
+        call_key, call_since = None, time.monotonic()
+        while not self._stopped.wait(self.poll):
+            now = time.monotonic()
+            signum = self._received_signal()
+            in_progress = self._in_progress()
+            step, t = self.progress()
+            if self.report is not None:
+                participant, call = in_progress or (None, None)
+                self.report(step=step, time=t, participant=participant, call=call)
+            if signum is not None and self.fired is None:
+                name = signal.Signals(signum).name
+                self.fired = RunInterrupted(name, 128 + signum, *(in_progress or (None, None)), t)
+                deadline_at = now + self.grace  # the Python handler raises it if the thread runs Python
+            key = (in_progress, step)
+            if key != call_key:
+                call_key, call_since = key, now
+            if self.fired is None:
+                if self.run_timeout and now - self._started > self.run_timeout:
+                    self._fire(RunTimeout("run", self.run_timeout, *(in_progress or (None, None)), t))
+                    deadline_at = now + self.grace
+                elif self.call_timeout and in_progress is not None and now - call_since > self.call_timeout:
+                    self._fire(RunTimeout("call", self.call_timeout, in_progress[0], in_progress[1], t))
+                    deadline_at = now + self.grace
+            if deadline_at is not None and now >= deadline_at and not self._acknowledged.is_set():
+                self._hard_stop()
+                return
+
+    def _fire(self, error: RunTimeout) -> None:
+        with self._lock:
+            if self._stopped.is_set():
+                return
+            self.fired = error
+            _raise_in_thread(self._target_id, RunTimeout)
+
+    def _hard_stop(self) -> None:
+        error = self.fired
+        status = "timeout" if isinstance(error, RunTimeout) else "interrupted"
+        if self.hard_stop is not None:
+            self.hard_stop(status, error)
+        code = error.exit_code if isinstance(error, RunInterrupted) else 1
+        os._exit(code)
