@@ -219,8 +219,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from cosim.validate import run_suite
     from cosim.validate.report import counts
 
+    from cosim.description.run import Limits
+
+    limits = Limits(args.timeout, args.call_timeout) if args.timeout or args.call_timeout else None
     result = run_suite(args.suite, args.out, workers=args.workers, dask=args.dask, resume=args.resume,
-                       progress=not args.quiet)
+                       progress=not args.quiet, limits=limits)
     c = counts(result.verdicts)
     if not args.quiet:
         print(f"{result.suite.name}: {len(result.suite.runs)} runs ({result.executed} executed, "
@@ -243,6 +246,23 @@ def _seconds(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 (0: run in this process), got {value}")
+    return value
+
+
+def _at_least_one(text: str) -> int:
+    value = _count(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
     return value
 
 
@@ -285,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("names", nargs="*", help="plants to build (default: all)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    p.add_argument("--jobs", type=int, default=2, help="parallel compiler jobs (default 2)")
+    p.add_argument("--jobs", type=_at_least_one, default=2, help="parallel compiler jobs (default 2)")
     p.set_defaults(func=_cmd_build_fmus)
 
     p = sub.add_parser(
@@ -365,13 +385,14 @@ def build_parser() -> argparse.ArgumentParser:
         "criterion fails or any run errors; 0 when all pass.")
     p.add_argument("suite", help="suite file (YAML), e.g. scenarios/validate_longitudinal.yaml")
     p.add_argument("--out", metavar="DIR", required=True, help="output folder")
-    p.add_argument("--workers", type=int, default=2,
+    p.add_argument("--workers", type=_count, default=2,
                    help="local worker processes (default 2; 0 = run in this process, no crash isolation); "
                         "with --dask local: the LocalCluster's workers")
     p.add_argument("--dask", metavar="ADDRESS",
                    help="run on a Dask cluster: a scheduler address (tcp://host:8786) or 'local' for a LocalCluster")
     p.add_argument("--resume", action="store_true",
                    help="skip runs whose results for the same inputs (content hash) are already in DIR")
+    _timeout_options(p)
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no summary line")
     p.set_defaults(func=_cmd_validate)
 

@@ -138,6 +138,18 @@ class NonFiniteOutputError(CosimError):
         super().__init__(f"participant '{participant}': output '{variable}' is {value} at t = {time:g} s")
 
 
+class NonFiniteInputError(NonFiniteOutputError):
+    """An input is about to be set to NaN or infinity (a connection's scale overflowed, a source
+    held a NaN): ``on_nan: fail`` stops the run before the value reaches the participant."""
+
+    def __init__(self, participant: str, variable: str, value: float, time: float):
+        super().__init__(participant, variable, value, time)
+        self.args = (f"participant '{participant}': input '{variable}' would be set to {value} at t = {time:g} s",)
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
 class StepSizeError(CosimError):
     """A participant's step is not a positive integer multiple of the communication step."""
 
@@ -224,3 +236,7 @@ class ResultsWriteError(CosimError):
         self.path = str(path)
         self.reason = error.strerror or str(error)
         super().__init__(f"cannot write {self.path}: {self.reason}")
+
+
+class ClusterError(CosimError):
+    """The Dask scheduler given with ``--dask`` cannot be reached (or refused the client)."""

@@ -183,7 +183,7 @@ class _Progress:
 
 def run_system(system: System, out_dir: Path | str | None = None, formats: tuple[str, ...] = ("csv",),
                overrides: dict | None = None, progress: bool = False, chunk_rows: int = 500,
-               hard_stop: bool = True) -> RunResult:
+               hard_stop: bool = True, last_words=None) -> RunResult:
     """Run ``system``; write results and run.json into ``out_dir`` if given.
 
     A run error is not raised: it is returned in :attr:`RunResult.error` and recorded in
@@ -192,20 +192,21 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
     ``"timeout"``). An interrupt (SIGINT, SIGTERM, SIGHUP) is recorded (status ``"interrupted"``)
     and raised. When the run is stuck in a call that does not return, the guard
     (:mod:`cosim.runtime.guard`) writes what was recorded and run.json and ends the process
-    (``hard_stop=False``: it does not, for callers that must never exit).
+    (``hard_stop=False``: it does not, for callers that must never exit); ``last_words``, if
+    given, is called with the :class:`RunResult` so far just before (a suite's worker sends it on).
     Raises OutputBusyError if another process writes into ``out_dir``.
     """
     out = Path(out_dir) if out_dir is not None else None
     lock = OutputLock(out).acquire() if out is not None else None
     try:
-        return _run(system, out, formats, overrides or {}, progress, chunk_rows, hard_stop)
+        return _run(system, out, formats, overrides or {}, progress, chunk_rows, hard_stop, last_words)
     finally:
         if lock is not None:
             lock.release()
 
 
 def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: dict, progress: bool,
-         chunk_rows: int, hard_stop: bool) -> RunResult:
+         chunk_rows: int, hard_stop: bool, last_words) -> RunResult:
     spec = system.spec
     algorithm = FixedStepAlgorithm(system.participants, system.connections, spec.time.step,
                                    system.decimation, _recorded_by_participant(system.recorded),
@@ -217,7 +218,7 @@ def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: 
     if out is not None:
         recorder.sinks = _open_sinks(out, ["time", *system.recorded], types, formats)
         _write_json(out / "run.json", metadata)
-    run = _RunState(system, execution, recorder, metadata, out, child_reporter())
+    run = _RunState(system, execution, recorder, metadata, out, child_reporter(), last_words)
     limits = spec.limits
     guard = RunGuard(limits.run_timeout, limits.call_timeout, lambda: (execution.step_count, execution.time),
                      run.hard_stop if hard_stop else None, report=run.reporter)
@@ -285,8 +286,9 @@ class _RunState:
     stuck in a call, from the guard's thread just before the process ends (:meth:`hard_stop`)."""
 
     def __init__(self, system: System, execution: Execution, recorder: Recorder, metadata: dict, out: Path | None,
-                 reporter=None):
+                 reporter=None, last_words=None):
         self.system, self.execution, self.recorder = system, execution, recorder
+        self.last_words = last_words
         self.metadata, self.out = metadata, out
         self.interrupted = False
         self.reporter = reporter  # the progress record of an isolated run's child
@@ -343,6 +345,11 @@ class _RunState:
             where += f" (run.json not written: {exc})"
         if self.reporter is not None:
             self.reporter(finished=True)
+        if self.last_words is not None:
+            try:
+                self.last_words(RunResult(self.recorder.frame(), self.metadata, self.out, error))
+            except Exception as exc:  # noqa: BLE001 - the process ends next
+                where += f" (the results could not be handed on: {exc})"
         print(f"cosim: {error}: the call did not return, so the process ends here{where}", file=sys.stderr,
               flush=True)
 

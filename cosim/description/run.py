@@ -110,6 +110,7 @@ class RunSpec:
     problems: tuple = ()  # structural problems, reported together with the build's
     broken: frozenset = frozenset()  # participants whose definition has a problem
     limits: Limits = Limits()
+    set_by: dict = field(default_factory=dict)  # key path -> "--set plant.m": values from overrides
 
     def participant(self, name: str) -> ParticipantSpec:
         return next(p for p in self.participants if p.name == name)

@@ -116,8 +116,11 @@ def _start_text(v: Variable) -> str | None:
 
 def _value_attrs(v: Variable, derivative: str | None) -> dict[str, str]:
     if v.info.kind == "float":
+        # a strict bound (greater_than) is written as the inclusive min it implies, so importers
+        # refuse what is certainly out of range before they start the FMU
+        low = v.min if v.min is not None else v.greater_than
         return {**_attrs(declaredType=v.quantity), **({"start": _start_text(v)} if v.start is not None else {}),
-                **_attrs(unit=v.unit, displayUnit=v.display_unit, min=v.min, max=v.max, derivative=derivative)}
+                **_attrs(unit=v.unit, displayUnit=v.display_unit, min=low, max=v.max, derivative=derivative)}
     attrs = _attrs(declaredType=v.declared_type)
     if v.start is not None and v.info.kind not in ("string", "binary"):
         attrs["start"] = _start_text(v)

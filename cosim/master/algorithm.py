@@ -37,6 +37,7 @@ import numpy as np
 
 from cosim.errors import (
     AlgebraicLoopError,
+    NonFiniteInputError,
     NonFiniteOutputError,
     StepSizeError,
     TerminationRequested,
@@ -338,21 +339,25 @@ class FixedStepAlgorithm:
                 value = t.scale * value + t.offset
             lanes_in[t.target_lane][t.target][t.target_index] = value
 
-    def _check_finite(self, i: int, time: float) -> None:
+    def _check_finite(self, i: int, time: float, inputs: np.ndarray | None = None) -> None:
         # Fast path: the sum of finite floats is finite unless it overflows, which the exact
-        # check below then clears. Costs well under a microsecond for a handful of outputs.
+        # check below then clears. Costs well under a microsecond for a handful of values.
         participant = self._plist[i]
-        values = participant.buffers.outputs
+        buffers = participant.buffers
+        values = inputs if inputs is not None else buffers.outputs
         if math.isfinite(sum(values.tolist())) or np.isfinite(values).all():
             return
-        for name, value in zip(participant.buffers.real_output_names, values.tolist()):
+        names = buffers.real_input_names if inputs is not None else buffers.real_output_names
+        kind = "input" if inputs is not None else "output"
+        for name, value in zip(names, values.tolist()):
             if math.isfinite(value):
                 continue
             if self.nan_policy == "fail":
-                raise NonFiniteOutputError(participant.name, name, float(value), time)
-            if (participant.name, name) not in self._warned:
-                self._warned.add((participant.name, name))
-                log.warning("participant '%s': output '%s' is %s at t = %g s", participant.name, name, value, time)
+                error = NonFiniteInputError if inputs is not None else NonFiniteOutputError
+                raise error(participant.name, name, float(value), time)
+            if (participant.name, kind, name) not in self._warned:
+                self._warned.add((participant.name, kind, name))
+                log.warning("participant '%s': %s '%s' is %s at t = %g s", participant.name, kind, name, value, time)
 
     def do_step(self, step_index: int, t: float, t_next: float | None = None) -> None:
         """Macro step ``step_index``: from ``t = t_k`` to ``t_k + T_s``.
@@ -375,6 +380,8 @@ class FixedStepAlgorithm:
             step = sizes.get(factor)
             if step is None:
                 step = sizes[factor] = clock(step_index + factor) - t if clock is not None else h * factor
+            if checked[i]:
+                self._check_finite(i, t, inputs[i])  # a connection's scale can overflow to inf
             participant.set_inputs(inputs[i])
             try:
                 participant.do_step(t, step)

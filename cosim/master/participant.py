@@ -111,6 +111,11 @@ class Buffers:
         """The names of ``outputs``' values, in order."""
         return [n for n, (lane, _) in zip(self.output_names, self.output_slots) if lane == "real"]
 
+    @property
+    def real_input_names(self) -> list[str]:
+        """The names of ``inputs``' values, in order."""
+        return [n for n, (lane, _) in zip(self.input_names, self.input_slots) if lane == "real"]
+
     def output_slot(self, name: str) -> tuple[str, int]:
         return self.output_slots[self.output_names.index(name)]
 

@@ -107,9 +107,18 @@ def start_value_problems(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, 
             problem = check_start_value(layout.variables[name], value, info.fmi_version)
         else:
             problem = f"no variable named '{name}'"
+        base = info.model_variables.get(name.split("[")[0])
+        if not problem and base is not None:
+            problem = next(filter(None, map(base.bound_problem, _flat(value))), None)
         if problem:
             problems[name] = problem
     return problems
+
+
+def _flat(value: Any) -> list:
+    if isinstance(value, (list, tuple)):
+        return [x for item in value for x in _flat(item)]
+    return [value]
 
 
 class FMUParticipant:

@@ -204,7 +204,20 @@ def _model_variable(mv, fmi_version: int, depends, by_vr) -> ModelVariable:
         description=mv.description or "", start=_parse_start(mv.start, fmi_type, bool(dims)),
         dimensions=tuple(dims), declared_type=declared,
         depends_on=depends.get(mv.name, ()) if mv.causality == "output" else (),
-        sourceline=getattr(mv, "sourceline", None))
+        sourceline=getattr(mv, "sourceline", None), min=_bound(mv, "min", fmi_type), max=_bound(mv, "max", fmi_type))
+
+
+def _bound(mv, which: str, fmi_type: str):
+    """The variable's ``min`` or ``max`` (else its declared type's) as a number, or None."""
+    text = getattr(mv, which, None)
+    if text is None and mv.declaredType is not None:
+        text = getattr(mv.declaredType, which, None)
+    if text is None or FMI_TYPES[fmi_type].kind not in ("Real", "Integer"):
+        return None
+    try:
+        return float(text) if FMI_TYPES[fmi_type].kind == "Real" else int(str(text))
+    except ValueError:
+        return None
 
 
 def _unsupported(md, fmi_version: int, model_variables: dict[str, ModelVariable]) -> tuple[str, ...]:

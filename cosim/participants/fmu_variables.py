@@ -43,6 +43,21 @@ class ModelVariable:
     declared_type: str | None = None
     depends_on: tuple[str, ...] | None = ()
     sourceline: int | None = None
+    min: float | int | None = None  # the model description's bounds (its own or its declared type's)
+    max: float | int | None = None
+
+    def bound_problem(self, value: Any) -> str | None:
+        """Why a numeric ``value`` is outside what the variable accepts: NaN for a float, or past
+        ``min`` / ``max``; None when it is inside (or not a number)."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return None
+        if isinstance(value, float) and value != value:
+            return f"'{self.name}' cannot be NaN"
+        if self.min is not None and value < self.min:
+            return f"'{self.name}' = {value!r} is below its minimum {self.min!r} (modelDescription.xml)"
+        if self.max is not None and value > self.max:
+            return f"'{self.name}' = {value!r} is above its maximum {self.max!r} (modelDescription.xml)"
+        return None
 
     @property
     def kind(self) -> str:

@@ -51,6 +51,23 @@ def _interrupted(signum: int, frame) -> None:
     raise RunInterrupted(name, 128 + signum)
 
 
+class InterruptOnSignals:
+    """Context manager: SIGTERM and SIGHUP raise :class:`~cosim.errors.RunInterrupted` in the main
+    thread (as SIGINT raises KeyboardInterrupt), so ``finally`` blocks run; restored on exit. Does
+    nothing outside the main thread."""
+
+    def __enter__(self) -> InterruptOnSignals:
+        self._previous: dict[int, object] = {}
+        if threading.current_thread() is threading.main_thread():
+            for signum in _HANDLED_SIGNALS:
+                self._previous[signum] = signal.signal(signum, _interrupted)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+
+
 class RunGuard:
     """See the module docstring. ``progress()`` returns ``(step, time [s])`` of the execution."""
 

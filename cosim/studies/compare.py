@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from cosim.documents.loader import load_yaml
+from cosim.runtime.lock import OutputLock
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem
 
@@ -183,13 +184,17 @@ def markdown_table(rows: list[dict[str, Any]], columns=_MARKDOWN_COLUMNS) -> str
 
 def run_comparison(path: Path | str, out: Path | str, progress: bool = False) -> dict[str, Any]:
     """Run every run of the comparison file, write the table, the figure and the summary."""
+    comparison = load_comparison(path)
+    out = Path(out)
+    with OutputLock(out, "compare"):
+        return _run_comparison(comparison, out, progress)
+
+
+def _run_comparison(comparison, out: Path, progress: bool) -> dict[str, Any]:
     import pandas as pd
 
     from cosim.report.figures import FIGURES
 
-    comparison = load_comparison(path)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     results = _run_all(comparison, out, progress)
     rows = _table_rows(comparison, results)
     pd.DataFrame(rows).to_csv(out / "metrics.csv", index=False)

@@ -43,9 +43,14 @@ class _Collector(DocumentReader):
     def __init__(self, spec: RunSpec):
         super().__init__(str(spec.file))
         self.lines = spec.lines
+        self.set_by = spec.set_by
         self.problems: list[Problem] = list(spec.problems)
 
     def add(self, path: str, message: str, source: str | None = None) -> None:
+        label = self.set_by.get(path)
+        if label is not None and source is None:  # a value of --set (or a suite's set:), not of the file
+            self.problems.append(Problem(label, None, "", message))
+            return
         self.problems.append(Problem(source or self.file, self.line(path), path, message))
 
 
@@ -223,6 +228,21 @@ def _expand_arrays(participants: dict[str, Any], connections: list[Connection], 
     return result, result_paths
 
 
+def _overridden_driven_inputs(spec: RunSpec, participants: dict[str, Any], connections: list[Connection],
+                              out: _Collector) -> None:
+    """``--set plant.u=1`` where a connection drives plant.u would be overwritten before the first
+    step, and run.json would say it was applied: refused."""
+    drivers = {(c.target.participant, c.target.variable): c.source for c in connections}
+    for pspec in spec.participants:
+        participant = participants.get(pspec.name)
+        for key in pspec.parameters:
+            path = f"{pspec.path}.parameters.{key}"
+            source = drivers.get((pspec.name, key))
+            if path in spec.set_by and participant is not None and key in participant.inputs and source is not None:
+                out.add(path, f"input '{key}' of '{pspec.name}' is driven by {source.participant}.{source.variable}: "
+                              f"a value set here would be overwritten before the first step")
+
+
 def build_system(spec: RunSpec) -> System:
     """Check everything and build the participants; ConfigError listing every problem."""
     if any(p.kind == "ssp" for p in spec.participants):
@@ -258,6 +278,7 @@ def build_system(spec: RunSpec) -> System:
         path = connection_paths[problem.index]
         out.add(join(path, problem.field) if problem.field else path, problem.message)
 
+    _overridden_driven_inputs(spec, participants, resolved, out)
     recorded = _record_list(spec, participants, out)
     if spec.metrics is not None and not out.problems:
         from cosim.report.metrics import METRICS

@@ -25,15 +25,16 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     return participant, parameter, parse_set_value(raw, f"--set '{text}'")
 
 
-def _override_source(spec: ParticipantSpec, values: Mapping[str, Any], problems: list[Problem]) -> ParticipantSpec:
+def _override_source(spec: ParticipantSpec, values: Mapping[str, Any], problems: list[Problem],
+                     source: str = "--set") -> ParticipantSpec:
     """A source with the named signals replaced by constants (``--set road.v_ref=15``)."""
     signals = {s.name: s for s in spec.signals}
     for name, value in values.items():
         if name not in signals:
             hint = did_you_mean(name, list(signals))
-            problems.append(Problem("--set", None, f"{spec.name}.{name}", f"source '{spec.name}' has no signal '{name}'{hint}"))
+            problems.append(Problem(source, None, f"{spec.name}.{name}", f"source '{spec.name}' has no signal '{name}'{hint}"))
         elif isinstance(value, (dict, list)) or value is None:
-            problems.append(Problem("--set", None, f"{spec.name}.{name}",
+            problems.append(Problem(source, None, f"{spec.name}.{name}",
                                     f"a source signal can be set to a constant value, not {value!r}"))
         else:
             old = signals[name]
@@ -44,26 +45,32 @@ def _override_source(spec: ParticipantSpec, values: Mapping[str, Any], problems:
     return replace(spec, signals=tuple(signals.values()))
 
 
-def apply_overrides(spec: RunSpec, overrides: Mapping[str, Mapping[str, Any]]) -> RunSpec:
+def apply_overrides(spec: RunSpec, overrides: Mapping[str, Mapping[str, Any]], source: str = "--set") -> RunSpec:
     """A copy of ``spec`` with parameters replaced; unknown participants are a ConfigError.
 
     For an FMU or a controller the values replace parameters (and FMU start values); for a
-    source, a signal name set to a number replaces that signal by a constant.
+    source, a signal name set to a number replaces that signal by a constant. ``source`` names
+    where the values come from (``--set``, a suite's ``set:``): a problem with one of them is
+    reported as ``--set plant.m: ...``, not at a line of the run file (``spec.set_by``).
     """
     names = [p.name for p in spec.participants]
     problems = []
     for name in overrides:
         if name not in names:
             hint = did_you_mean(name, names)
-            problems.append(Problem("--set", None, name, f"no participant named '{name}'{hint}"))
+            problems.append(Problem(source, None, name, f"no participant named '{name}'{hint}"))
+    set_by = dict(spec.set_by)
+    for p in spec.participants:
+        for key in overrides.get(p.name, {}):
+            set_by[f"{p.path}.parameters.{key}"] = f"{source} {p.name}.{key}"
     participants = []
     for p in spec.participants:
         if p.name not in overrides:
             participants.append(p)
         elif p.kind == "source":
-            participants.append(_override_source(p, overrides[p.name], problems))
+            participants.append(_override_source(p, overrides[p.name], problems, source))
         else:
             participants.append(replace(p, parameters={**p.parameters, **overrides[p.name]}))
     if problems:
         raise ConfigError(problems)
-    return replace(spec, participants=tuple(participants))
+    return replace(spec, participants=tuple(participants), set_by=set_by)

@@ -93,9 +93,11 @@ def build_fmu(spec: ParticipantSpec, out: DocumentReader, infos: dict[str, FMUIn
         else:
             message = f"{info.path.name}: {message}"
         out.add(join(join(spec.path, "parameters"), name), message)
-        bad = True
     if bad:
         return None
+    # With bad start values the participant is still built (without them), so that its
+    # connections and recorded signals are checked too: every problem of the file at once.
+    parameters = {k: v for k, v in spec.parameters.items() if k not in problems}
     if interface == "model-exchange":
         from cosim.participants.fmu_me import ModelExchangeParticipant
 
@@ -103,7 +105,7 @@ def build_fmu(spec: ParticipantSpec, out: DocumentReader, infos: dict[str, FMUIn
     else:
         cls = FMUParticipant
     try:
-        return cls(spec.name, spec.fmu, spec.parameters, logging_on=spec.logging, info=info, tolerance=spec.tolerance)
+        return cls(spec.name, spec.fmu, parameters, logging_on=spec.logging, info=info, tolerance=spec.tolerance)
     except FMUError as exc:
         out.add(spec.path, str(exc))
         return None
@@ -119,19 +121,30 @@ def build_controller(spec: ParticipantSpec, out: DocumentReader):
     except KeyError as exc:
         out.add(join(spec.path, "controller"), exc.args[0])
         return None
-    try:
-        config = controllers.make_config(registered.config_cls, spec.parameters)
-    except ParameterError as exc:
-        message = str(exc)
-        key = next((k for k in spec.parameters if f"'{k}'" in message), None)
-        out.add(join(join(spec.path, "parameters"), key) if key else join(spec.path, "parameters"), message)
-        return None
-    except (ValueError, TypeError) as exc:
-        out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
-        return None
+    parameters = dict(spec.parameters)
+    config = None
+    while config is None:  # report each bad parameter, then build without it (to check the rest)
+        try:
+            config = controllers.make_config(registered.config_cls, parameters)
+        except ParameterError as exc:
+            key = _named_parameter(str(exc), parameters)
+            out.add(join(join(spec.path, "parameters"), key) if key else join(spec.path, "parameters"), str(exc))
+            if key is None:
+                return None
+            del parameters[key]
+        except (ValueError, TypeError) as exc:
+            out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
+            return None
     try:
         controller = registered.factory(config)
     except (ValueError, TypeError) as exc:
         out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
         return None
     return ControllerParticipant(spec.name, controller, spec.controller)
+
+
+def _named_parameter(message: str, parameters: Mapping[str, Any]) -> str | None:
+    """The parameter a controller's message is about: the first one it quotes (``unknown parameter
+    'kpp' (did you mean 'kp'?)`` is about kpp, not kp)."""
+    found = [(message.find(f"'{k}'"), k) for k in parameters if f"'{k}'" in message]
+    return min(found)[1] if found else None

@@ -12,10 +12,13 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from cosim.description.run import Limits
+from cosim.runtime.guard import InterruptOnSignals
+from cosim.runtime.lock import OutputLock
 from cosim.validate.criteria import evaluate
 from cosim.validate.execute import RunOutcome, run_dask, run_in_process, run_local
 from cosim.validate.report import (
@@ -54,7 +57,9 @@ def _store(out: Path, task: RunTask, outcome: RunOutcome) -> None:
     folder = _run_dir(out, task)
     folder.mkdir(parents=True, exist_ok=True)
     if outcome.results is not None:
-        (folder / "results.parquet").write_bytes(outcome.results)
+        tmp = folder / "results.parquet.tmp"
+        tmp.write_bytes(outcome.results)
+        tmp.replace(folder / "results.parquet")
     record = {"label": task.label, "axes": dict(task.axes), "digest": task.digest, "status": outcome.status,
               "error": outcome.error, "worker": outcome.worker, "overrides": task.overrides,
               "fmus": task.fmus, "connects": task.connects, "run_file": task.run_file,
@@ -70,22 +75,47 @@ def _load_stored(out: Path, task: RunTask) -> RunOutcome | None:
         record = json.loads((folder / "run.json").read_text())
     except (OSError, ValueError):
         return None
-    if record.get("digest") != task.digest or record.get("status") not in ("ok", "failed", "crashed"):
+    if record.get("digest") != task.digest or record.get("status") not in ("ok", "failed", "crashed", "timeout"):
         return None
     results = folder / "results.parquet"
-    if record["status"] != "crashed" and not results.exists():
-        return None
+    if record["status"] == "ok" and not _readable_parquet(results):
+        return None  # missing or truncated (a kill while it was written): not done
     return RunOutcome(task.digest, task.label, record["status"], record.get("error"), record.get("metadata", {}),
                       results.read_bytes() if results.exists() else None, record.get("worker", ""))
 
 
+def _readable_parquet(path: Path) -> bool:
+    import pyarrow.parquet as pq
+
+    try:
+        pq.read_metadata(path)
+        return True
+    except Exception:  # noqa: BLE001 - pyarrow raises ArrowInvalid (or OSError) for a torn file
+        return False
+
+
 def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | None = None,
-              resume: bool = False, progress: bool = False) -> SuiteResult:
-    """Run a validation suite; see the module docstring. Raises ConfigError before any run."""
+              resume: bool = False, progress: bool = False, limits: Limits | None = None) -> SuiteResult:
+    """Run a validation suite; see the module docstring. Raises ConfigError before any run, and
+    OutputBusyError if another process writes into ``out``. ``limits``: timeouts that override
+    the suite's (``cosim validate --timeout``)."""
     started = time.perf_counter()
     suite = load_suite(path)
+    if limits is not None:
+        def override(own: Limits) -> Limits:
+            return Limits(limits.run_timeout or own.run_timeout, limits.call_timeout or own.call_timeout,
+                          own.confirm_large)
+
+        suite = replace(suite, runs=tuple(replace(t, limits=override(t.limits)) for t in suite.runs),
+                        limits=override(suite.limits))
     check_suite(suite)
     out = Path(out)
+    with OutputLock(out, "validate"):
+        return _run_checked_suite(suite, out, workers, dask, resume, progress, started)
+
+
+def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, resume: bool, progress: bool,
+                       started: float) -> SuiteResult:
     (out / "runs").mkdir(parents=True, exist_ok=True)
     outcomes: dict[str, RunOutcome] = {}
     todo: list[RunTask] = []
@@ -106,12 +136,13 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
             bar.update(1)
 
     try:
-        if dask:
-            run_dask(todo, dask, workers, on_outcome)
-        elif workers <= 0:
-            run_in_process(todo, on_outcome)
-        else:
-            run_local(todo, workers, on_outcome)
+        with InterruptOnSignals():  # SIGTERM / SIGHUP end the workers as Ctrl-C does
+            if dask:
+                run_dask(todo, dask, workers, on_outcome)
+            elif workers <= 0:
+                run_in_process(todo, on_outcome)
+            else:
+                run_local(todo, workers, on_outcome)
     finally:
         if bar is not None:
             bar.close()

@@ -25,11 +25,15 @@ import io
 import logging
 import multiprocessing
 import os
+import pickle
+import tempfile
+import time
 from collections import deque
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from cosim.validate.suite import RunTask
@@ -61,7 +65,12 @@ def _frame_bytes(frame) -> bytes:
 
 
 def execute_task(task: RunTask) -> RunOutcome:
-    """Run one task in this process (with FMU reuse) and return its outcome."""
+    """Run one task in this process (with FMU reuse) and return its outcome.
+
+    If the run's guard must end the process (a call that does not return past the timeout), the
+    outcome so far (status ``timeout``, the rows recorded) is written to this worker's mailbox
+    first, where the suite's process finds it (:func:`run_local`).
+    """
     from cosim.participants import fmu_pool
     from cosim.runner import run_system
     from cosim.system import build_system
@@ -71,16 +80,77 @@ def execute_task(task: RunTask) -> RunOutcome:
     worker = f"{os.uname().nodename}:{os.getpid()}"
     try:
         system = build_system(apply_variant(parsed_run(task.run_text, task.run_file), task))
-        result = run_system(system, None, overrides=task.overrides)
+        result = run_system(system, None, overrides=task.overrides,
+                            last_words=lambda r: _leave_last_words(task, _outcome(task, r, worker)))
     except Exception as exc:  # noqa: BLE001 - any error of one run is that run's verdict, not the suite's
         return RunOutcome(task.digest, task.label, "failed", {"type": type(exc).__name__, "message": str(exc)},
                           worker=worker)
+    return _outcome(task, result, worker)
+
+
+def _outcome(task: RunTask, result, worker: str) -> RunOutcome:
+    from cosim.participants import fmu_pool
+
     metadata = dict(result.metadata)
     metadata.pop("yaml", None)
     metadata["fmu_pool"] = fmu_pool.statistics()
-    status = "ok" if result.ok else "failed"
+    status = {"ok": "ok", "terminated": "ok", "timeout": "timeout"}.get(metadata.get("status"), "failed")
     return RunOutcome(task.digest, task.label, status, metadata.get("error"), metadata,
                       _frame_bytes(result.frame), worker)
+
+
+# -- local worker processes ------------------------------------------------------------------
+
+MAILBOX_ENV = "COSIM_WORKER_MAILBOX"
+
+
+def _mailbox_file(mailbox: Path, task: RunTask) -> Path:
+    import hashlib
+
+    return mailbox / f"{task.digest}-{hashlib.sha256(task.label.encode()).hexdigest()[:12]}.outcome"
+
+
+def _leave_last_words(task: RunTask, outcome: RunOutcome) -> None:
+    mailbox = os.environ.get(MAILBOX_ENV)
+    if mailbox:
+        target = _mailbox_file(Path(mailbox), task)
+        tmp = target.with_suffix(".tmp")
+        tmp.write_bytes(pickle.dumps(outcome))
+        tmp.replace(target)
+
+
+def _worker_started(mailbox: str) -> None:
+    """Initializer of every local worker: die with the suite's process, and say who we are."""
+    os.environ[MAILBOX_ENV] = mailbox
+    die_with_parent()
+    (Path(mailbox) / f"worker-{os.getpid()}").touch()
+
+
+def die_with_parent() -> None:
+    """Make this process end when its parent does, however the parent ends (kill -9 included):
+    Linux' PR_SET_PDEATHSIG, and elsewhere a thread that watches the parent's pid."""
+    import signal
+    import sys
+    import threading
+
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(1, signal.SIGKILL, 0, 0, 0) == 0:  # PR_SET_PDEATHSIG
+            if os.getppid() != parent:  # the parent died before the call
+                os._exit(1)
+            return
+
+    def watch() -> None:
+        import time
+
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="cosim-parent-watch", daemon=True).start()
 
 
 def _crashed(task: RunTask, detail: str) -> RunOutcome:
@@ -88,47 +158,144 @@ def _crashed(task: RunTask, detail: str) -> RunOutcome:
                       {"type": "WorkerCrashed", "message": f"the worker process died during the run ({detail})"})
 
 
-def _pool(workers: int) -> ProcessPoolExecutor:
+def _pool(workers: int, mailbox: Path) -> ProcessPoolExecutor:
     # spawn: a clean interpreter per worker, as on a Dask cluster (no inherited FMU state).
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_started, initargs=(str(mailbox),))
 
 
-def _run_alone(task: RunTask) -> RunOutcome:
-    with _pool(1) as executor:
+def _alone_entry(task: RunTask, mailbox: str, connection) -> None:
+    _worker_started(mailbox)
+    connection.send(execute_task(task))
+    connection.close()
+
+
+def _run_alone(task: RunTask, mailbox: Path, deadline: float | None) -> RunOutcome:
+    """Run one task in a process of its own, to learn how it ends: its outcome, its last words
+    (a timeout), or how the process died (the signal or exit code)."""
+    context = multiprocessing.get_context("spawn")
+    receiver, sender = context.Pipe(duplex=False)
+    process = context.Process(target=_alone_entry, args=(task, str(mailbox), sender), daemon=True)
+    process.start()
+    sender.close()
+    outcome, killed = None, False
+    try:
+        if receiver.poll(deadline):
+            outcome = receiver.recv()
+    except (EOFError, OSError):
+        pass
+    if outcome is None and process.is_alive():  # past the deadline: the guard could not end it
+        process.join(1.0)
+        if process.is_alive():
+            process.kill()
+            killed = True
+    process.join()
+    receiver.close()
+    if outcome is not None:
+        return outcome
+    words = _mailbox_file(mailbox, task)
+    if words.exists():
+        return pickle.loads(words.read_bytes())
+    if killed:
+        return _timed_out(task, task.limits.run_timeout)
+    return _crashed(task, exit_description(process.exitcode))
+
+
+def exit_description(exitcode: int | None) -> str:
+    """``killed by SIGSEGV (segmentation fault)`` or ``exit code 3``."""
+    import signal
+
+    if exitcode is None:
+        return "still running"
+    if exitcode < 0:
+        name = signal.Signals(-exitcode).name
+        return f"killed by {name} ({(signal.strsignal(-exitcode) or name).lower()})"
+    return f"exit code {exitcode}"
+
+
+def _timed_out(task: RunTask, seconds: float | None) -> RunOutcome:
+    return RunOutcome(task.digest, task.label, "timeout",
+                      {"type": "RunTimeout", "message": f"timeout: the run took longer than {seconds:g} s and its "
+                                                        f"worker was killed (the run guard inside could not end it)"})
+
+
+def _deadline(task: RunTask) -> float | None:
+    """How long the suite's process waits for a run before it kills the worker: the run's timeout
+    and a margin for the worker's own guard (which ends the run with its rows kept) to act first."""
+    seconds = task.limits.run_timeout
+    return None if seconds is None else seconds + 30.0
+
+
+def _worker_pids(mailbox: Path) -> list[int]:
+    return [int(p.name.split("-", 1)[1]) for p in mailbox.glob("worker-*")]
+
+
+def _kill_workers(mailbox: Path) -> None:
+    import signal
+
+    for pid in _worker_pids(mailbox):
         try:
-            return executor.submit(execute_task, task).result()
-        except BrokenProcessPool as exc:
-            return _crashed(task, str(exc) or "BrokenProcessPool")
+            os.kill(pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
 
 
 def run_local(tasks: Iterable[RunTask], workers: int, on_outcome: Callable[[RunOutcome], None]) -> None:
-    """Run tasks on ``workers`` local processes; a crash affects only its own run."""
+    """Run tasks on ``workers`` local processes; a crash or a hang affects only its own run.
+
+    A worker whose run ends the process (a crash, or a hang the run guard ends) breaks the pool:
+    the runs in flight are taken from the mailbox where that run left its last words, or re-run
+    alone in a process of their own to learn how they end. A run past its deadline
+    (:func:`_deadline`) has its worker killed. However this process ends, its workers end too.
+    """
     pending = deque(tasks)
-    executor = _pool(workers)
-    in_flight: dict[Any, RunTask] = {}
-    try:
-        while pending or in_flight:
-            while pending and len(in_flight) < workers:
-                task = pending.popleft()
-                in_flight[executor.submit(execute_task, task)] = task
-            done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-            suspects = []
-            for future in done:
-                task = in_flight.pop(future)
-                try:
-                    on_outcome(future.result())
-                except BrokenProcessPool:
-                    suspects.append(task)
-            if suspects:
-                # The pool is broken: every run still in flight is a suspect too.
-                suspects.extend(in_flight.values())
-                in_flight.clear()
-                executor.shutdown(wait=True, cancel_futures=True)
-                for task in suspects:
-                    on_outcome(_run_alone(task))
-                executor = _pool(workers)
-    finally:
-        executor.shutdown(wait=True, cancel_futures=True)
+    with tempfile.TemporaryDirectory(prefix="cosim-workers-") as folder:
+        mailbox = Path(folder)
+        executor = _pool(workers, mailbox)
+        in_flight: dict[Any, tuple[RunTask, float | None]] = {}
+        try:
+            while pending or in_flight:
+                while pending and len(in_flight) < workers:
+                    task = pending.popleft()
+                    deadline = _deadline(task)
+                    in_flight[executor.submit(execute_task, task)] = (
+                        task, None if deadline is None else time.monotonic() + deadline)
+                timeouts = [d - time.monotonic() for _, d in in_flight.values() if d is not None]
+                done, _ = wait(list(in_flight), timeout=max(0.0, min(timeouts)) if timeouts else None,
+                               return_when=FIRST_COMPLETED)
+                suspects, late = [], []
+                for future in done:
+                    task, _ = in_flight.pop(future)
+                    try:
+                        on_outcome(future.result())
+                    except BrokenProcessPool:
+                        suspects.append(task)
+                now = time.monotonic()
+                late = [f for f, (_, d) in in_flight.items() if d is not None and now >= d]
+                if late:
+                    _kill_workers(mailbox)
+                    for future in late:
+                        task, _ = in_flight.pop(future)
+                        on_outcome(_timed_out(task, task.limits.run_timeout))
+                if suspects or late:
+                    # The pool is broken: every run still in flight is a suspect too.
+                    suspects.extend(t for t, _ in in_flight.values())
+                    in_flight.clear()
+                    _kill_workers(mailbox)
+                    executor.shutdown(wait=True, cancel_futures=True)
+                    for task in suspects:
+                        words = _mailbox_file(mailbox, task)
+                        if words.exists():
+                            on_outcome(pickle.loads(words.read_bytes()))
+                        else:
+                            on_outcome(_run_alone(task, mailbox, _deadline(task)))
+                    for stale in mailbox.glob("worker-*"):
+                        stale.unlink()
+                    executor = _pool(workers, mailbox)
+        finally:
+            if in_flight or pending:  # interrupted: do not wait for runs nobody will read
+                _kill_workers(mailbox)
+            executor.shutdown(wait=True, cancel_futures=True)
 
 
 def run_in_process(tasks: Iterable[RunTask], on_outcome: Callable[[RunOutcome], None]) -> None:
@@ -152,6 +319,17 @@ def _quiet_dask_logging() -> None:
             logging.getLogger(name).setLevel(logging.WARNING)
 
 
+def _connect(client_class, address: str):
+    """A Client of the scheduler at ``address``; ClusterError naming it when it cannot be reached."""
+    from cosim.errors import ClusterError
+
+    try:
+        return client_class(address, timeout="10s")
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise ClusterError(f"cannot reach the Dask scheduler at {address!r} (waited 10 s): "
+                           f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+
+
 def run_dask(tasks: Iterable[RunTask], address: str, workers: int,
              on_outcome: Callable[[RunOutcome], None]) -> None:
     """Run tasks on a Dask cluster at ``address``, or on a new LocalCluster for ``"local"``."""
@@ -167,7 +345,7 @@ def run_dask(tasks: Iterable[RunTask], address: str, workers: int,
                                    dashboard_address=":0", silence_logs=logging.WARNING)
         client = Client(cluster)
     else:
-        client = Client(address)
+        client = _connect(Client, address)
     try:
         futures = {client.submit(execute_task, task, pure=False, key=f"cosim-run-{task.label}-{task.digest}"): task
                    for task in tasks}

@@ -111,7 +111,7 @@ def apply_variant(spec: RunSpec, task: RunTask) -> RunSpec:
         connections.append(ConnectionSpec(f"connect[{index}]", source, target))
     spec = replace(spec, participants=participants, connections=tuple(connections),
                    limits=stricter_limits(spec.limits, task.limits))
-    return apply_overrides(spec, task.overrides) if task.overrides else spec
+    return apply_overrides(spec, task.overrides, source="set:") if task.overrides else spec
 
 
 def stricter_limits(a: Limits, b: Limits) -> Limits:
@@ -404,7 +404,9 @@ def check_suite(suite: Suite) -> None:
             FixedStepAlgorithm(system.participants, system.connections, system.spec.time.step,
                                system.decimation, None, system.spec.algorithm)  # algebraic loops
         except ConfigError as exc:
-            problems.extend(Problem(p.file, p.line, f"{where}: {p.path}", p.message) for p in exc.problems)
+            problems.extend(Problem(suite_file, None, f"{where}: {p.file}", p.message) if p.file.startswith("set:")
+                            else Problem(p.file, p.line, f"{where}: {p.path}" if p.path else where, p.message)
+                            for p in exc.problems)
             continue
         except CosimError as exc:
             problems.append(Problem(suite_file, None, where, str(exc)))

@@ -91,7 +91,8 @@ def test_model_description_agrees_with_the_definition(built_fmus, stem):
         unit = x.unit if x.unit is not None else (x.declaredType.unit if x.declaredType else None)
         assert unit == v.unit and x.displayUnit == v.display_unit, v.name
         assert (x.declaredType.name if x.declaredType else None) == v.quantity, v.name
-        assert (None if x.min is None else float(x.min), None if x.max is None else float(x.max)) == (v.min, v.max)
+        low = v.min if v.min is not None or v.info.kind != "float" else v.greater_than  # a strict bound as min
+        assert (None if x.min is None else float(x.min), None if x.max is None else float(x.max)) == (low, v.max)
         assert (x.derivative.name if x.derivative else None) == v.derivative_of, v.name
     e = md.defaultExperiment
     assert (float(e.startTime), float(e.stopTime), float(e.stepSize)) == (

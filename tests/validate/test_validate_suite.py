@@ -103,7 +103,7 @@ def test_suite_problems_are_listed_before_any_run(built_fmus, tmp_path):
     with pytest.raises(ConfigError) as info:
         run_suite(ok, tmp_path / "out", workers=0)
     found = [str(p) for p in info.value.problems]
-    assert any("run 'mass=1': participants.plant.parameters.mass" in p and "has no variable 'mass'" in p
+    assert any("run 'mass=1': set: plant.mass: " in p and "has no variable 'mass'" in p
                for p in found), found
     assert not (tmp_path / "out" / "junit.xml").exists()
 
