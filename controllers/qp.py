@@ -115,8 +115,11 @@ class QPSettings:
 
     def __post_init__(self):
         for name in ("eps_abs", "eps_rel"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {getattr(self, name)}")
+        if self.eps_abs == 0 and self.eps_rel == 0:
+            raise ValueError("eps_abs and eps_rel cannot both be 0: OSQP would never stop (set one > 0, "
+                             "e.g. eps_abs = 1e-5)")
         for name in ("eps_prim_inf", "eps_dual_inf", "rho", "sigma"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")

@@ -147,8 +147,20 @@ def _cmd_check(args: argparse.Namespace) -> int:
     spec = system.spec
     algorithm = FixedStepAlgorithm(system.participants, system.connections, spec.time.step,
                                    system.decimation, None, spec.algorithm, spec.on_nan)
+    initialised = ""
+    if not args.static:  # what cosim run does before step 0: load, instantiate, initialise, free
+        from cosim.errors import CosimError, InitializationCheckError
+
+        try:
+            algorithm.initialize(spec.time.start, spec.time.stop)
+        except CosimError as exc:
+            raise InitializationCheckError(f"initialisation (as 'cosim run' makes it before step 0) failed: "
+                                           f"{exc}") from exc
+        finally:
+            algorithm.terminate(failed=True)
+        initialised = ", initialised"
     print(f"{args.file}: ok ({len(system.participants)} participants, {len(system.connections)} "
-          f"connections, {spec.algorithm} order: {' -> '.join(algorithm.order)})")
+          f"connections, {spec.algorithm} order: {' -> '.join(algorithm.order)}{initialised})")
     return 0
 
 
@@ -201,6 +213,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     except (FileNotFoundError, KeyError) as exc:
         print(f"cosim plot: error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
         return 1
+    except UnicodeDecodeError as exc:
+        print(f"cosim plot: error: {args.results} is not UTF-8 text (byte {exc.start}): not a cosim results file",
+              file=sys.stderr)
+        return 1
+    except ValueError as exc:  # pandas' ParserError, pyarrow's ArrowInvalid: not a results table
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"cosim plot: error: cannot read {args.results} as results: {first}", file=sys.stderr)
+        return 1
     print(target)
     return 0
 
@@ -216,10 +236,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from cosim.description.run import Limits
     from cosim.validate import run_suite
     from cosim.validate.report import counts
-
-    from cosim.description.run import Limits
 
     limits = Limits(args.timeout, args.call_timeout) if args.timeout or args.call_timeout else None
     result = run_suite(args.suite, args.out, workers=args.workers, dask=args.dask, resume=args.resume,
@@ -357,11 +376,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "check", help="validate a run file without running it",
-        description="Validate a run file: structure, FMUs, parameters, controllers, step sizes, "
-        "roles, connections (causality, type, unit, one driver per input) and algebraic loops. "
-        "Lists every problem with file, line and key path; exit code 1 if there is any.")
+        description="Validate a run file: structure, FMUs (archive safety, binaries for this platform, "
+        "unsupported features), parameters (types, ranges, min/max), controllers, step sizes, "
+        "roles, connections (causality, type, unit, one driver per input) and algebraic loops; then "
+        "instantiate and initialise every participant as 'run' does before step 0 (GUID, parameter "
+        "checks of the FMUs). Lists every problem with file, line and key path; exit code 1 if there is any.")
     p.add_argument("file", help="run file (YAML)")
     p.add_argument("--set", action="append", metavar="P.NAME=VALUE", default=[], help="as for 'run'")
+    p.add_argument("--static", action="store_true",
+                   help="check the files only: do not load the FMUs' binaries and initialise them (by default "
+                        "check instantiates and initialises every participant as 'run' does before step 0)")
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser(

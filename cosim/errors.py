@@ -240,3 +240,8 @@ class ResultsWriteError(CosimError):
 
 class ClusterError(CosimError):
     """The Dask scheduler given with ``--dask`` cannot be reached (or refused the client)."""
+
+
+class InitializationCheckError(CosimError):
+    """``cosim check``'s trial initialisation of the participants failed (an FMU that cannot be
+    instantiated with its GUID, a parameter its ExitInitializationMode refuses)."""

@@ -71,6 +71,9 @@ SET_DEFAULTS: dict[str, dict[str, float]] = {
 }
 
 
+MAX_HORIZON = 1000  # prediction steps: the condensed QP's matrices are about 4N x 4N
+
+
 @dataclass(frozen=True)
 class LateralMPCConfig:
     """Parameters of :class:`LateralMPC` (SI units; table in ``docs/lateral-mpc.md``).
@@ -159,8 +162,9 @@ class LateralMPCConfig:
         p = []
         if not (math.isfinite(self.sample_period) and self.sample_period > 0):
             p.append(f"sample_period must be > 0, got {self.sample_period}")
-        if self.N < 1:
-            p.append(f"N must be >= 1, got {self.N}")
+        if not 1 <= self.N <= MAX_HORIZON:
+            p.append(f"N must be in [1, {MAX_HORIZON}] prediction steps, got {self.N} (the condensed QP's "
+                     f"matrices grow with N^2)")
         if not 1 <= self.Nc <= max(self.N, 1):
             p.append(f"Nc must be in [1, N={self.N}], got {self.Nc}")
         if self.weights_preset == "paper":

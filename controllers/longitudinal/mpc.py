@@ -52,6 +52,9 @@ from controllers.qp import _OSQP_INFTY, QPResult, QPSettings, QPSolver, ShiftPla
 __all__ = ["LongitudinalMPC", "LongitudinalMPCConfig"]
 
 
+MAX_HORIZON = 1000  # prediction steps: the dense prediction matrices are ny x nu and ny x ny
+
+
 @dataclass(frozen=True)
 class LongitudinalMPCConfig:
     """Parameters of :class:`LongitudinalMPC` (SI units; see ``docs/longitudinal-mpc.md``).
@@ -120,8 +123,9 @@ class LongitudinalMPCConfig:
     def __post_init__(self):
         if not self.sample_period > 0:
             raise ParameterError(f"sample_period must be > 0, got {self.sample_period}")
-        if self.ny < 1:
-            raise ParameterError(f"ny must be >= 1, got {self.ny}")
+        if not 1 <= self.ny <= MAX_HORIZON:
+            raise ParameterError(f"ny must be in [1, {MAX_HORIZON}] prediction steps, got {self.ny} (the condensed "
+                                 f"QP's matrices grow with ny^2)")
         if not 1 <= self.nu <= self.ny:
             raise ParameterError(f"nu must be in [1, ny={self.ny}], got {self.nu}")
         bounds = self.input_bounds  # validates

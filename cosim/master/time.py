@@ -15,6 +15,7 @@ float's 100_000_000.0000000055... A value that is not a whole number of nanoseco
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 TICKS_PER_SECOND = 10**9
@@ -25,8 +26,14 @@ class TimeResolutionError(ValueError):
 
 
 def to_ticks(seconds: float | int | str | Fraction) -> int:
-    """Convert seconds to ticks; raises :class:`TimeResolutionError` below 1 ns resolution."""
-    exact = Fraction(repr(seconds)) if isinstance(seconds, float) else Fraction(seconds)
+    """Convert seconds to ticks; raises :class:`TimeResolutionError` below 1 ns resolution and
+    ValueError for a value that is not a finite number of seconds."""
+    if isinstance(seconds, float) and not math.isfinite(seconds):
+        raise ValueError(f"a time must be a finite number of seconds, got {seconds}")
+    try:
+        exact = Fraction(repr(seconds)) if isinstance(seconds, float) else Fraction(seconds)
+    except (ValueError, TypeError, ZeroDivisionError):
+        raise ValueError(f"a time must be a number of seconds, got {seconds!r}") from None
     ticks = exact * TICKS_PER_SECOND
     if ticks.denominator != 1:
         raise TimeResolutionError(f"{seconds} s is not a whole number of nanoseconds")

@@ -66,6 +66,7 @@ class FMUInfo:
     can_handle_variable_step: bool = True
     instantiate_once_per_process: bool = False
     unsupported: tuple[str, ...] = ()  # features cosim refuses, each with the reason
+    binary_problems: dict[str, str] = field(default_factory=dict)  # interface -> why it cannot run here
 
     @property
     def interfaces(self) -> tuple[str, ...]:
@@ -126,28 +127,71 @@ def safe_extract(path: Path, target: Path, fmu: bool = True, max_bytes: int = MA
     target = Path(target).resolve()
     with zipfile.ZipFile(path) as archive:
         members = archive.infolist()
-        total = 0
-        for info in members:
-            total += info.file_size
-            if total > max_bytes:
-                raise UnsafeArchiveError(
-                    f"refusing to extract {path}: it unpacks to more than {max_bytes} bytes (at entry "
-                    f"'{info.filename}', {info.file_size} bytes)")
-            if info.file_size > RATIO_CHECK_BYTES and info.file_size > max_ratio * max(info.compress_size, 1):
-                raise UnsafeArchiveError(
-                    f"refusing to extract {path}: entry '{info.filename}' is compressed "
-                    f"{info.file_size / max(info.compress_size, 1):.0f}:1 ({info.compress_size} -> "
-                    f"{info.file_size} bytes), more than {max_ratio:g}:1 (a zip bomb?)")
-            reason = _unsafe_reason(info)
-            destination = (target / info.filename).resolve()
-            if reason is None and not destination.is_relative_to(target):
-                reason = "resolves outside the extraction folder"
-            if reason:
-                raise UnsafeArchiveError(
-                    f"refusing to extract {path}: entry '{info.filename}' {reason}")
+        check_members(path, members, target, max_bytes, max_ratio)
         target.mkdir(parents=True, exist_ok=True)
         archive.extractall(target, members)
     return target
+
+
+def check_members(path: Path, members: list[zipfile.ZipInfo], target: Path | None = None,
+                  max_bytes: int = MAX_UNPACKED_BYTES, max_ratio: float = MAX_COMPRESSION_RATIO) -> None:
+    """The checks of :func:`safe_extract` without extracting (``cosim check`` makes them too):
+    UnsafeArchiveError for an entry that would leave the folder, a total above ``max_bytes`` or
+    an entry compressed more than ``max_ratio`` to 1."""
+    target = Path(target).resolve() if target is not None else Path("/__cosim_check__")
+    total = 0
+    for info in members:
+        total += info.file_size
+        if total > max_bytes:
+            raise UnsafeArchiveError(
+                f"refusing to extract {path}: it unpacks to more than {max_bytes} bytes (at entry "
+                f"'{info.filename}', {info.file_size} bytes)")
+        if info.file_size > RATIO_CHECK_BYTES and info.file_size > max_ratio * max(info.compress_size, 1):
+            raise UnsafeArchiveError(
+                f"refusing to extract {path}: entry '{info.filename}' is compressed "
+                f"{info.file_size / max(info.compress_size, 1):.0f}:1 ({info.compress_size} -> "
+                f"{info.file_size} bytes), more than {max_ratio:g}:1 (a zip bomb?)")
+        reason = _unsafe_reason(info)
+        destination = (target / info.filename).resolve()
+        if reason is None and not destination.is_relative_to(target):
+            reason = "resolves outside the extraction folder"
+        if reason:
+            raise UnsafeArchiveError(f"refusing to extract {path}: entry '{info.filename}' {reason}")
+
+
+def platform_folders(fmi_version: int) -> tuple[str, ...]:
+    """The binaries/ folder names of this machine for an FMI version (FMI 1.0 / 2.0: linux64,
+    win64, darwin64; FMI 3.0: x86_64-linux, ...), as fmpy looks them up."""
+    import fmpy
+
+    if fmi_version == 3:
+        return (fmpy.platform_tuple,)
+    return (fmpy.platform,)
+
+
+def binary_problems(path: Path, fmi_version: int, identifiers: dict[str, str | None]) -> dict[str, str]:
+    """Per interface (``co-simulation``, ``model-exchange``), why it cannot run on this machine:
+    no modelIdentifier, or no shared library under binaries/<this platform>/."""
+    import fmpy
+
+    with zipfile.ZipFile(path) as archive:
+        names = set(archive.namelist())
+    suffix = fmpy.sharedLibraryExtension
+    folders = platform_folders(fmi_version)
+    problems = {}
+    for interface, identifier in identifiers.items():
+        if not identifier:
+            problems[interface] = f"its {interface} element has no modelIdentifier"
+            continue
+        wanted = [f"binaries/{folder}/{identifier}{suffix}" for folder in folders]
+        if not any(w in names for w in wanted):
+            present = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            sources = "; it has sources/: 'fmpy compile' builds the binary" if any(
+                n.startswith("sources/") for n in names) else ""
+            has = f"binaries for {', '.join(present)} only" if present else "no binaries"
+            problems[interface] = (f"no {interface} binary for this platform: {wanted[0]} is missing (the FMU has "
+                                   f"{has}){sources}")
+    return problems
 
 
 def _parse_start(text, fmi_type: str, is_array: bool):
@@ -249,6 +293,8 @@ def read_fmu_info(path: Path | str) -> FMUInfo:
     """
     path = Path(path)
     check_archive(path)
+    with zipfile.ZipFile(path) as archive:
+        check_members(path, archive.infolist())  # what extraction would refuse, refused before it
     stat = path.stat()
     key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
     if key not in _INFO_CACHE:
@@ -325,4 +371,7 @@ def _read_fmu_info(path: Path) -> FMUInfo:
         can_handle_variable_step=bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)) if cs else True,
         instantiate_once_per_process=bool(getattr(interface, "canBeInstantiatedOnlyOncePerProcess", False)),
         unsupported=_unsupported(md, fmi_version, model_variables),
+        binary_problems=binary_problems(path, fmi_version, {
+            name: element.modelIdentifier for name, element in (("co-simulation", cs), ("model-exchange", me))
+            if element is not None}),
     )

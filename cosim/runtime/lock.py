@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-from cosim.errors import OutputBusyError
+from cosim.errors import OutputBusyError, ResultsWriteError
 
 try:
     import fcntl
@@ -36,11 +36,17 @@ class OutputLock:
         self._fd: int | None = None
 
     def acquire(self) -> OutputLock:
-        self.folder.mkdir(parents=True, exist_ok=True)
-        if fcntl is None:
-            return self
-        path = self.folder / LOCK_NAME
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        """Take the lock; OutputBusyError if another process holds it, ResultsWriteError if the
+        folder cannot be made or written (a file of that name, a read-only place)."""
+        if self.folder.exists() and not self.folder.is_dir():
+            raise ResultsWriteError(self.folder, NotADirectoryError(0, "it is a file, not a folder"))
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            if fcntl is None:
+                return self
+            fd = os.open(self.folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise ResultsWriteError(self.folder, exc) from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

@@ -271,9 +271,16 @@ def parse_run(data: Any, file: Path, text: str = "") -> RunSpec:
         if "time" in top else None
     start = reader.number(tnode, "start", "time", default=0.0)
     stop = reader.number(tnode, "stop", "time")
-    step = reader.number(tnode, "step", "time", positive=True)
-    if step is not None and step <= 0:
-        step = None
+    step = reader.number(tnode, "step", "time")
+    values = {"start": start, "stop": stop, "step": step}
+    for key, value in values.items():
+        if value is not None and not math.isfinite(value):
+            reader.add(f"time.{key}", tnode.line_of(key), f"must be a finite number of seconds, got {value}")
+            values[key] = None
+        elif key == "step" and value is not None and not value > 0:
+            reader.add("time.step", tnode.line_of("step"), f"must be > 0, got {value!r}")
+            values[key] = None
+    start, stop, step = values["start"], values["stop"], values["step"]
     if stop is not None and start is not None and stop <= start:
         reader.add("time.stop", tnode.line_of("stop"), f"must be after time.start ({start}), got {stop}")
 

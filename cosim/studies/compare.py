@@ -32,9 +32,9 @@ from pathlib import Path
 from typing import Any
 
 from cosim.documents.loader import load_yaml
-from cosim.runtime.lock import OutputLock
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem
+from cosim.runtime.lock import OutputLock
 
 
 @dataclass(frozen=True)

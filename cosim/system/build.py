@@ -21,7 +21,6 @@ from cosim.master.time import step_ratio, to_ticks
 from cosim.participants.fmu_archive import FMUInfo
 from cosim.system.participant_builders import build_controller, build_fmu, build_source
 
-
 MAX_STEPS = 10**9  # more communication steps than this need confirm_large: true
 
 

@@ -85,6 +85,9 @@ def build_fmu(spec: ParticipantSpec, out: DocumentReader, infos: dict[str, FMUIn
                 f"{info.path.name} has no {names[interface]} interface (it offers {offered})")
         return None
     bad = bool(info.unsupported)
+    if interface in info.binary_problems:
+        out.add(join(spec.path, "fmu"), f"{info.path.name}: {info.binary_problems[interface]}")
+        bad = True
     problems = start_value_problems(info, spec.parameters)
     for name, message in problems.items():
         if message.startswith("no variable named"):
@@ -147,4 +150,7 @@ def _named_parameter(message: str, parameters: Mapping[str, Any]) -> str | None:
     """The parameter a controller's message is about: the first one it quotes (``unknown parameter
     'kpp' (did you mean 'kp'?)`` is about kpp, not kp)."""
     found = [(message.find(f"'{k}'"), k) for k in parameters if f"'{k}'" in message]
-    return min(found)[1] if found else None
+    if found:
+        return min(found)[1]
+    words = [w.strip(".,:;()") for w in message.replace("invalid", " ").split()]  # "ny must be ...", "eps_abs and ..."
+    return next((w for w in words if w in parameters), None)

@@ -76,11 +76,12 @@ def test_fmu_whose_zip_escapes_its_folder_is_refused_before_writing(built_fmus, 
     with pytest.raises(UnsafeArchiveError, match=r"entry '\.\./\.\./escaped.txt' contains '\.\.'"):
         safe_extract(evil, target)
     assert not (tmp_path / "escaped.txt").exists() and not target.exists()
-    # The orchestrator unpacks with the same function: the run fails, nothing escapes.
-    result = main(["run", str(write(tmp_path / "evil.yaml", run_file(evil))), "--out", str(tmp_path / "out"), "-q"])
-    assert result == 1 and not (tmp_path / "escaped.txt").exists()
-    meta = json.loads((tmp_path / "out" / "run.json").read_text())
-    assert meta["status"] == "failed" and meta["error"]["type"] == "UnsafeArchiveError"
+    # The run's checks (and so cosim check) refuse the archive before anything runs: nothing
+    # escapes, no results folder is made.
+    run = str(write(tmp_path / "evil.yaml", run_file(evil)))
+    for command in (["check", run], ["run", run, "--out", str(tmp_path / "out"), "-q"]):
+        assert main(command) == 1 and not (tmp_path / "escaped.txt").exists()
+    assert not (tmp_path / "out").exists()
 
 
 def test_zip_bombs_are_refused_before_writing(built_fmus, tmp_path):

@@ -72,7 +72,9 @@ def test_unknown_and_invalid_parameters_are_rejected():
         controllers.create("lateral_mpc", {"parameter_set": "truck"})
     with pytest.raises(ParameterError, match="must be an integer"):
         controllers.create("lateral_mpc", {"N": 20.5})
-    bad = [({"Nc": 30}, "Nc must be in"), ({"N": 0}, "N must be >= 1"), ({"delta_max": -0.1}, "delta_max must be"),
+    bad = [({"Nc": 30}, "Nc must be in"), ({"N": 0}, r"N must be in \[1, 1000\]"),
+           ({"N": 100000}, r"N must be in \[1, 1000\]"), ({"delta_max": -0.1}, "delta_max must be"),
+           ({"eps_abs": 0.0, "eps_rel": 0.0}, "cannot both be 0"),
            ({"delta_rate_max": 0.0}, "delta_rate_max must be"), ({"target_lane": 0}, "target_lane != start_lane"),
            ({"target_lane": 2}, "lane 2 does not exist"), ({"delta_initial": 0.6}, "delta_initial"),
            ({"weights_preset": "custom", "w_psi": -1.0}, "w_psi must be"), ({"slack_weight": 0.0}, "slack_weight"),

@@ -53,7 +53,9 @@ def test_unknown_parameters_are_rejected_with_a_suggestion():
 
 @pytest.mark.parametrize("parameters, message", [
     ({"ny": 4, "nu": 5}, "nu must be in"),
-    ({"ny": -3}, "ny must be >= 1"),
+    ({"ny": -3}, r"ny must be in \[1, 1000\]"),
+    ({"ny": 100000}, r"ny must be in \[1, 1000\]"),  # a horizon whose dense matrices would not fit in memory
+    ({"eps_abs": 0.0, "eps_rel": 0.0}, "cannot both be 0"),  # OSQP would refuse them with a traceback
     ({"nu": 0}, "nu must be in"),
     ({"u_min": 3.0}, "u_min"),
     ({"du_min": 0.3}, "du_min"),
