@@ -254,8 +254,12 @@ class FMUParticipant:
             FMI2_COLLECTORS[self.name] = self._log
             self._guard(f"fmi{self.fmi_version}Reset", self._fmu.reset)
             return
-        self._unzip_dir = Path(tempfile.mkdtemp(prefix=f"cosim-{self.name}-"))
-        safe_extract(self.path, self._unzip_dir)
+        try:
+            self._unzip_dir = Path(tempfile.mkdtemp(prefix=f"cosim-{self.name}-"))
+            safe_extract(self.path, self._unzip_dir)
+        except OSError as exc:  # a full or read-only temporary folder
+            raise FMUError(f"participant '{self.name}': cannot unpack {self.path.name} into "
+                           f"{self._unzip_dir or tempfile.gettempdir()}: {exc.strerror or exc}") from None
         cls = self._fmpy_class()
         try:
             self._fmu = cls(guid=self.info.token, unzipDirectory=str(self._unzip_dir),

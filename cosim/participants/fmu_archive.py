@@ -303,13 +303,40 @@ def read_fmu_info(path: Path | str) -> FMUInfo:
     return info if info.path == path else replace(info, path=path)
 
 
+def _check_root(path: Path) -> None:
+    """FMUError unless modelDescription.xml is well-formed XML whose root is fmiModelDescription
+    with an fmiVersion of 1.0, 2.0 or 3.x (what fmpy needs before it can say anything useful)."""
+    from lxml import etree
+
+    with zipfile.ZipFile(path) as archive:
+        data = archive.read("modelDescription.xml")
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
+    try:
+        root = etree.fromstring(data, parser)
+    except etree.XMLSyntaxError as exc:
+        raise FMUError(f"invalid modelDescription.xml in {path}: not well-formed XML ({exc})") from None
+    if root.tag != "fmiModelDescription":
+        raise FMUError(f"invalid modelDescription.xml in {path}: the root element is <{root.tag}>, not "
+                       f"<fmiModelDescription>")
+    version = root.get("fmiVersion")
+    if version is None:
+        raise FMUError(f"invalid modelDescription.xml in {path}: no fmiVersion attribute")
+    if not (version in ("1.0", "2.0") or version.startswith("3.")):
+        raise FMUError(f"{path}: FMI {version!r} is not supported (FMI 1.0, 2.0 and 3.0 are)")
+
+
 def _read_fmu_info(path: Path) -> FMUInfo:
     import fmpy
     from fmpy.validation import validate_model_description
 
+    _check_root(path)
     try:
         md = fmpy.read_model_description(str(path), validate=False)
-    except Exception as exc:  # fmpy raises plain Exception / lxml errors
+    except (AttributeError, TypeError, KeyError, IndexError) as exc:  # fmpy tripped over missing parts
+        raise FMUError(f"invalid modelDescription.xml in {path}: not a model description fmpy can read "
+                       f"(it is missing an element or attribute the standard requires; fmpy: {type(exc).__name__})"
+                       ) from exc
+    except Exception as exc:  # fmpy raises plain Exception / lxml errors with a message
         raise FMUError(f"invalid modelDescription.xml in {path}: {exc}") from exc
     try:
         findings = tuple(validate_model_description(md))

@@ -41,11 +41,22 @@ def _convert(values, fmi_type: str):
 
 
 def read_results(path: Path | str):
-    """The results of a run folder (or of a ``results.csv`` path) with the types of its run.json."""
+    """The results of a run folder (or of a ``results.csv`` path) with the types of its run.json.
+
+    A folder without results.csv gives its ``results.parquet``, or, after a crash, the Parquet
+    parts that reached the disk (``results.parquet.parts/``, read as one table)."""
     import pandas as pd
 
     path = Path(path)
+    if path.is_dir() and path.name.endswith(".parts"):
+        return pd.read_parquet(path)
+    if path.is_dir() and not (path / "results.csv").exists():
+        for candidate in (path / "results.parquet", path / "results.parquet.parts"):
+            if candidate.exists():
+                return pd.read_parquet(candidate)
     csv = path / "results.csv" if path.is_dir() else path
+    if csv.suffix == ".parquet":
+        return pd.read_parquet(csv)
     types = column_types(csv.parent)
     text_columns = {c: str for c, t in types.items() if t in FMI_TYPES and FMI_TYPES[t].kind != "Real"}
     frame = pd.read_csv(csv, dtype=text_columns or None, keep_default_na=not text_columns,

@@ -183,20 +183,25 @@ def _parameter_values(reader: DocumentReader, node: LineDict, path: str) -> list
     if r is None:
         return []
     samples = reader.get(r, "samples", sub, (int,), "an integer >= 1")
-    seed = reader.get(r, "seed", sub, (int,), "an integer")
+    seed = reader.get(r, "seed", sub, (int,), "an integer >= 0")
+    if seed is not None and seed < 0:
+        reader.add(join(sub, "seed"), r.line_of("seed"), f"expected an integer >= 0, got {seed}")
+        seed = None
     distribution = reader.string(r, "distribution", sub, default="uniform", choices=("uniform", "normal"))
+    if samples is not None and samples < 1:
+        reader.add(join(sub, "samples"), r.line_of("samples"), f"expected an integer >= 1, got {samples}")
     if samples is None or seed is None or samples < 1 or not _axis_size_ok(reader, samples, sub, r):
         return []
     rng = np.random.default_rng(seed)
     if distribution == "uniform":
         low, high = reader.number(r, "low", sub), reader.number(r, "high", sub)
-        if low is None or high is None or not low < high:
-            reader.add(sub, r.line, "uniform sampling needs low < high")
+        if low is None or high is None or not (math.isfinite(low) and math.isfinite(high) and low < high):
+            reader.add(sub, r.line, "uniform sampling needs finite low < high")
             return []
         return [float(v) for v in rng.uniform(low, high, samples)]
     mean, std = reader.number(r, "mean", sub), reader.number(r, "std", sub, non_negative=True)
-    if mean is None or std is None:
-        reader.add(sub, r.line, "normal sampling needs mean and std")
+    if mean is None or std is None or not (math.isfinite(mean) and math.isfinite(std)):
+        reader.add(sub, r.line, "normal sampling needs a finite mean and std")
         return []
     return [float(v) for v in rng.normal(mean, std, samples)]
 

@@ -1,0 +1,87 @@
+"""``cosim`` as a separate process, for tests of what only a process can show: hard stops, signals,
+crashes, locks, resource limits and broken pipes."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from project import ROOT
+
+
+def command(*args: str) -> list[str]:
+    return [sys.executable, "-m", "cosim.cli", *args]
+
+
+def run(*args: str, timeout: float = 120, **kwargs) -> subprocess.CompletedProcess:
+    """Run ``cosim ARGS`` to its end; stdout and stderr as text."""
+    return subprocess.run(command(*args), capture_output=True, text=True, timeout=timeout, cwd=ROOT, **kwargs)
+
+
+def start(*args: str, **kwargs) -> subprocess.Popen:
+    """Start ``cosim ARGS`` in the background (stdout and stderr captured as text)."""
+    return subprocess.Popen(command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            **kwargs)
+
+
+def wait_for(condition, timeout: float = 60.0, what: str = "condition"):
+    """Poll ``condition()`` until it returns something true; fail after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def run_json(folder: Path) -> dict:
+    return json.loads((folder / "run.json").read_text())
+
+
+def running(folder: Path) -> bool:
+    """True once the run in ``folder`` has written run.json with status "running"."""
+    try:
+        return run_json(folder).get("status") == "running"
+    except (OSError, ValueError):
+        return False
+
+
+def children(pid: int) -> list[int]:
+    """The pids whose parent is ``pid`` (from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(entry.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def descendants(pid: int) -> list[int]:
+    result, todo = [], [pid]
+    while todo:
+        for child in children(todo.pop()):
+            result.append(child)
+            todo.append(child)
+    return result
+
+
+ENV_WITHOUT_CI_PROGRESS = {**os.environ, "PYTHONUNBUFFERED": "1"}
