@@ -291,6 +291,11 @@ class FixedStepAlgorithm:
         self._steps = [(index[n], self.participants[n], self.decimation[n]) for n in self.order]
         self._checked = [not getattr(p, "outputs_always_finite", False) for p in plist]
         all_transfers = (self._snapshot[0] + immediate[0], self._snapshot[1] + immediate[1])
+        # Outputs are checked finite (sources are finite by construction), so an input can become
+        # NaN or inf only through a connection's scale or offset (an overflow): only the inputs of
+        # such connections are checked, and the common step pays nothing for it.
+        scaled = {t.target for t in (*all_transfers[0], *all_transfers[1]) if (t.scale, t.offset) != (1.0, 0.0)}
+        self._inputs_checked = [i in scaled for i in range(len(plist))]
         for participant in (self.participants[n] for n in self.order):
             participant.setup(start_time, stop_time)
         for _ in range(max(1, len(plist))):
@@ -373,6 +378,7 @@ class FixedStepAlgorithm:
         """
         self._apply(self._snapshot)
         inputs, after, checked, h, clock = self._inputs, self._after, self._checked, self.base_step, self.clock
+        inputs_checked = self._inputs_checked
         sizes: dict[int, float] = {1: t_next - t} if t_next is not None else {}
         for i, participant, factor in self._steps:
             if step_index % factor:
@@ -380,7 +386,7 @@ class FixedStepAlgorithm:
             step = sizes.get(factor)
             if step is None:
                 step = sizes[factor] = clock(step_index + factor) - t if clock is not None else h * factor
-            if checked[i]:
+            if inputs_checked[i]:
                 self._check_finite(i, t, inputs[i])  # a connection's scale can overflow to inf
             participant.set_inputs(inputs[i])
             try:

@@ -163,3 +163,13 @@ def test_plot_of_a_file_that_is_not_results_is_one_line(tmp_path):
     bad.write_bytes(b"time,a\n0,\xff\xfe\n")
     done = run("plot", str(bad))
     assert done.returncode == 1 and "is not UTF-8 text" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_export_and_validate_into_an_unusable_place_are_one_line(built_fmus, tmp_path):
+    taken = tmp_path / "taken"
+    taken.write_text("a file")
+    done = run("export-ssp", str(ROOT / "scenarios" / "demo_pi_speed.yaml"), str(taken / "x.ssp"))
+    assert done.returncode == 1 and "Traceback" not in done.stderr and str(taken) in done.stderr
+    done = run("validate", str(ROOT / "scenarios" / "validate_longitudinal.yaml"), "--out", str(taken), "-q")
+    assert done.returncode == 1 and "Traceback" not in done.stderr
+    assert f"cannot write {taken}: it is a file, not a folder" in done.stderr
