@@ -4,7 +4,7 @@ crashes, locks, resource limits and broken pipes."""
 from __future__ import annotations
 
 import json
-import os
+import signal
 import subprocess
 import sys
 import time
@@ -22,10 +22,16 @@ def run(*args: str, timeout: float = 120, **kwargs) -> subprocess.CompletedProce
     return subprocess.run(command(*args), capture_output=True, text=True, timeout=timeout, cwd=ROOT, **kwargs)
 
 
+def _default_sigint() -> None:
+    # A shell without job control starts background jobs with SIGINT ignored, and a child keeps
+    # that; the tests send SIGINT on purpose, so the child gets the default (Python's handler).
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(*args: str, **kwargs) -> subprocess.Popen:
     """Start ``cosim ARGS`` in the background (stdout and stderr captured as text)."""
     return subprocess.Popen(command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                            **kwargs)
+                            preexec_fn=_default_sigint, **kwargs)
 
 
 def wait_for(condition, timeout: float = 60.0, what: str = "condition"):
@@ -82,6 +88,3 @@ def descendants(pid: int) -> list[int]:
             result.append(child)
             todo.append(child)
     return result
-
-
-ENV_WITHOUT_CI_PROGRESS = {**os.environ, "PYTHONUNBUFFERED": "1"}
