@@ -140,13 +140,11 @@ def _cmd_export_controller(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from cosim.master.algorithm import FixedStepAlgorithm
     from cosim.system import load_system
 
     system = load_system(args.file, _overrides(args.set))
     spec = system.spec
-    algorithm = FixedStepAlgorithm(system.participants, system.connections, spec.time.step,
-                                   system.decimation, None, spec.algorithm, spec.on_nan)
+    algorithm = system.algorithm()
     initialised = ""
     if not args.static:  # what cosim run does before step 0: load, instantiate, initialise, free
         from cosim.errors import CosimError, InitializationCheckError

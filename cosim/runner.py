@@ -105,6 +105,7 @@ def _metadata_of(system: System, algorithm: FixedStepAlgorithm, overrides: dict)
         "time": {"start": spec.time.start, "stop": spec.time.stop, "step": spec.time.step},
         "algorithm": algorithm.ordering,
         "step_order": algorithm.order,
+        "loops": _loops_record(system, algorithm),
         "decimation": system.decimation,
         "recorded": system.recorded,
         "metrics_kind": (spec.metrics or {}).get("kind"),
@@ -121,6 +122,17 @@ def _metadata_of(system: System, algorithm: FixedStepAlgorithm, overrides: dict)
         "command": sys.argv,
         "started_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
+
+
+def _loops_record(system: System, algorithm: FixedStepAlgorithm) -> dict[str, Any]:
+    """The loop policy and what the analysis decided: delayed connections (with why) and the
+    blocks of ``iterate`` (the iteration counts are added when the run ends)."""
+    plan = algorithm.loop_plan
+    record: dict[str, Any] = {"policy": system.spec.loops.policy}
+    if plan is not None:
+        record["delayed"] = dict(plan.delayed)
+        record["blocks"] = [{"participants": members, "torn": torn} for members, torn in plan.blocks]
+    return record
 
 
 def strict_json(value: Any) -> Any:
@@ -208,9 +220,7 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
 def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: dict, progress: bool,
          chunk_rows: int, hard_stop: bool, last_words) -> RunResult:
     spec = system.spec
-    algorithm = FixedStepAlgorithm(system.participants, system.connections, spec.time.step,
-                                   system.decimation, _recorded_by_participant(system.recorded),
-                                   spec.algorithm, spec.on_nan)
+    algorithm = system.algorithm(_recorded_by_participant(system.recorded))
     metadata = _metadata_of(system, algorithm, overrides)
     types = signal_types(system)
     recorder = Recorder(algorithm, system.recorded, [], chunk_rows=chunk_rows, types=types)
@@ -308,6 +318,10 @@ class _RunState:
             rows_recorded=self.recorder.rows,
             results=[sink.path.name for sink in self.recorder.sinks],
         )
+        stats = execution.algorithm.loop_iterations
+        if stats["steps"]:
+            self.metadata["loops"]["iterations"] = {"steps": stats["steps"], "max": stats["max"],
+                                                    "mean": round(stats["iterations"] / stats["steps"], 3)}
         if error is not None:
             self.metadata["error"] = _error_record(error)
         if termination is not None:

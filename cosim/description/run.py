@@ -40,6 +40,18 @@ class Limits:
 
 
 @dataclass(frozen=True)
+class LoopSpec:
+    """``loops:`` of a run file: what Gauss-Seidel does with an algebraic loop (``error``,
+    ``delay`` or ``iterate``; :mod:`cosim.master.loops`), the connections to break
+    (``"a.y -> b.u"``), and the tolerance and iteration limit of ``iterate``."""
+
+    policy: str = "error"
+    break_at: tuple[str, ...] = ()
+    tolerance: float = 1e-10
+    max_iterations: int = 50
+
+
+@dataclass(frozen=True)
 class SignalSpec:
     """One output of a source participant."""
 
@@ -110,6 +122,7 @@ class RunSpec:
     problems: tuple = ()  # structural problems, reported together with the build's
     broken: frozenset = frozenset()  # participants whose definition has a problem
     limits: Limits = Limits()
+    loops: LoopSpec = LoopSpec()
     set_by: dict = field(default_factory=dict)  # key path -> "--set plant.m": values from overrides
 
     def participant(self, name: str) -> ParticipantSpec:

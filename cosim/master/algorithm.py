@@ -43,6 +43,7 @@ from cosim.errors import (
     TerminationRequested,
 )
 from cosim.master.connections import Connection
+from cosim.master.loops import LoopPolicy, OrderPlan, plan_order, stepping_units
 from cosim.master.participant import Participant
 
 Ordering = Literal["gauss-seidel", "jacobi"]
@@ -95,63 +96,13 @@ CASTS: dict[str | None, Callable[[object], object] | None] = {
 }
 
 
-def _feeds_through(participant: Participant, output: str, driven_inputs: set[str]) -> bool:
-    if getattr(participant, "outputs_computed_in_step", False):
-        return True  # a sampled controller: its output at t_k is what it computes in the step from t_k
-    depends = participant.outputs[output].depends_on
-    if depends is None:
-        return bool(driven_inputs)
-    return bool(set(depends) & driven_inputs)
+@dataclass
+class _Block:
+    """Participants iterated together (``loops: iterate``): ``members`` as (index, participant) in
+    stepping order, ``torn`` the Real transfers whose targets take the iterated values."""
 
-
-def _find_cycle(nodes: Sequence[str], edges: Mapping[str, list[tuple[str, str]]]) -> list[str] | None:
-    """A cycle in the graph as a list of edge labels, or None. Iterative DFS with colours."""
-    colour = {n: 0 for n in nodes}
-    for root in nodes:
-        if colour[root]:
-            continue
-        stack = [(root, iter(edges.get(root, [])))]
-        path: list[tuple[str, str]] = []
-        colour[root] = 1
-        while stack:
-            node, children = stack[-1]
-            advanced = False
-            for child, label in children:
-                if colour[child] == 1:
-                    labels = [lab for _, lab in path] + [label]
-                    starts = [n for n, _ in path] + [node]
-                    return labels[starts.index(child):]
-                if colour[child] == 0:
-                    colour[child] = 1
-                    path.append((node, label))
-                    stack.append((child, iter(edges.get(child, []))))
-                    advanced = True
-                    break
-            if not advanced:
-                colour[node] = 2
-                stack.pop()
-                if path:
-                    path.pop()
-    return None
-
-
-def _topological_order(names: Sequence[str], edges: Mapping[str, list[tuple[str, str]]]) -> list[str]:
-    """Kahn's algorithm, stable: ties keep declaration order."""
-    indegree = {n: 0 for n in names}
-    for source in names:
-        for target, _ in edges.get(source, []):
-            indegree[target] += 1
-    order: list[str] = []
-    ready = [n for n in names if indegree[n] == 0]
-    while ready:
-        node = ready.pop(0)
-        order.append(node)
-        for target, _ in edges.get(node, []):
-            indegree[target] -= 1
-            if indegree[target] == 0:
-                ready.append(target)
-                ready.sort(key=list(names).index)
-    return order
+    members: list[tuple[int, Participant]]
+    torn: list[tuple[Transfer, str]]
 
 
 class FixedStepAlgorithm:
@@ -172,7 +123,8 @@ class FixedStepAlgorithm:
     def __init__(self, participants: Mapping[str, Participant], connections: Sequence[Connection],
                  base_step: float, decimation: Mapping[str, int] | None = None,
                  recorded: Mapping[str, Sequence[str]] | None = None,
-                 ordering: Ordering = "gauss-seidel", nan_policy: NaNPolicy = "fail"):
+                 ordering: Ordering = "gauss-seidel", nan_policy: NaNPolicy = "fail",
+                 loops: LoopPolicy | None = None):
         if ordering not in ("gauss-seidel", "jacobi"):
             raise ValueError(f"ordering must be 'gauss-seidel' or 'jacobi', got {ordering!r}")
         if nan_policy not in ("fail", "warn"):
@@ -188,6 +140,9 @@ class FixedStepAlgorithm:
                 raise StepSizeError(f"participant '{name}': step multiple must be a positive integer, got {factor!r}")
             self.decimation[name] = factor
         self.connections = list(connections)
+        self.loops = loops or LoopPolicy()
+        self.loop_plan: OrderPlan | None = None
+        self.loop_iterations = {"steps": 0, "iterations": 0, "max": 0}  # of the iterated blocks
         self._expose(recorded or {})
         self.order = self._order()
         self._warned: set[tuple[str, str]] = set()
@@ -212,28 +167,41 @@ class FixedStepAlgorithm:
         for name, participant in self.participants.items():
             participant.expose(inputs[name], outputs[name])
 
-    def _feedthrough_edges(self) -> dict[str, list[tuple[str, str]]]:
-        driven = {n: set(self.exposed_inputs[n]) for n in self.names}
-        edges: dict[str, list[tuple[str, str]]] = {n: [] for n in self.names}
-        for c in self.connections:
-            source = self.participants[c.source.participant]
-            if _feeds_through(source, c.source.variable, driven[c.source.participant]):
-                edges[c.source.participant].append((c.target.participant, f"{c.source} -> {c.target}"))
-        return edges
-
     def _order(self) -> list[str]:
         if self.ordering == "jacobi":
             self._immediate = set()
             return list(self.names)
-        edges = self._feedthrough_edges()
-        cycle = _find_cycle(self.names, edges)
-        if cycle:
-            raise AlgebraicLoopError(
-                "algebraic loop through direct feedthrough: " + ", then ".join(cycle)
-                + ". Every output on this cycle depends on an input within the same time instant "
-                  "(ModelStructure); connect an output without feedthrough, or use algorithm: jacobi")
-        self._immediate = {label for targets in edges.values() for _, label in targets}
-        return _topological_order(self.names, edges)
+        plan = plan_order(self.names, self.participants, self.connections, self.exposed_inputs, self.loops)
+        self.loop_plan = plan
+        self._immediate = plan.immediate
+        for label, why in plan.delayed.items():
+            if why.startswith("breaks") or why.startswith("torn"):
+                log.warning("algebraic loop: connection %s %s", label, why)
+            else:
+                log.info("connection %s carries the previous step's value: %s", label, why)
+        self._check_blocks(plan)
+        return plan.order
+
+    def _check_blocks(self, plan: OrderPlan) -> None:
+        """What ``loops: iterate`` needs, refused before the run: members that can save and restore
+        their state, stepping every macro step, and torn connections between Float values."""
+        for members, torn in plan.blocks:
+            for name in members:
+                participant = self.participants[name]
+                why = getattr(participant, "state_problem", lambda: "it cannot save and restore its state")()
+                if why:
+                    raise AlgebraicLoopError(f"loops: iterate needs every participant of the loop to save and "
+                                             f"restore its state; '{name}' cannot: {why}. Use 'loops: delay'")
+                if self.decimation[name] != 1:
+                    raise AlgebraicLoopError(f"loops: iterate: participant '{name}' of the loop steps every "
+                                             f"{self.decimation[name]} steps; iterated participants step every step")
+            for c in self.connections:
+                if f"{c.source} -> {c.target}" in torn:
+                    lanes = (self.participants[c.source.participant].outputs[c.source.variable].type,
+                             self.participants[c.target.participant].inputs[c.target.variable].type)
+                    if lanes != ("Real", "Real"):
+                        raise AlgebraicLoopError(f"loops: iterate tears {c.source} -> {c.target}, which is not "
+                                                 f"Real to Real; name a Real connection in loops.break")
 
     def _transfers(self, immediate: bool) -> tuple[list[Transfer], list[ValueTransfer]]:
         """The Real-to-Real transfers (fast) and all others, of the immediate or snapshot kind."""
@@ -288,7 +256,7 @@ class FixedStepAlgorithm:
         self._after = {i: ([t for t in immediate[0] if t.source == i], [t for t in immediate[1] if t.source == i])
                        for i in range(len(plist))}
         self._after = {i: plan for i, plan in self._after.items() if plan[0] or plan[1]}
-        self._steps = [(index[n], self.participants[n], self.decimation[n]) for n in self.order]
+        self._steps = self._stepping_plan(index, immediate)
         self._checked = [not getattr(p, "outputs_always_finite", False) for p in plist]
         all_transfers = (self._snapshot[0] + immediate[0], self._snapshot[1] + immediate[1])
         # Outputs are checked finite (sources are finite by construction), so an input can become
@@ -298,19 +266,51 @@ class FixedStepAlgorithm:
         self._inputs_checked = [i in scaled for i in range(len(plist))]
         for participant in (self.participants[n] for n in self.order):
             participant.setup(start_time, stop_time)
+        flat = [(index[n], self.participants[n]) for n in self.order]
         for _ in range(max(1, len(plist))):
-            for i, participant, _ in self._steps:
+            for i, participant in flat:
                 participant.set_inputs(self._inputs[i])
                 participant.get_outputs()
                 self._publish_all()
                 self._apply(all_transfers)
-        for _, participant, _ in self._steps:
+        for _, participant in flat:
             participant.start()
-        for i, participant, _ in self._steps:
+        for i, participant in flat:
             participant.get_outputs()
             self._check_finite(i, start_time)
         self._publish_all()
         self._apply(all_transfers)
+
+    def _stepping_plan(self, index: dict[str, int], immediate) -> list[tuple]:
+        """``(index, participant, factor)`` per participant in order; a block of ``loops: iterate``
+        is one entry ``(-1, _Block, 1)``."""
+        plan = self.loop_plan
+        if plan is None or not plan.blocks:
+            return [(index[n], self.participants[n], self.decimation[n]) for n in self.order]
+        connections = [c for c in self.connections if f"{c.source} -> {c.target}" in plan.immediate]
+        units = stepping_units(self.order, plan.blocks, connections)
+        torn_transfers = {f"{self.names[t.source]}.{self._output_name(t.source, t.source_index)} -> "
+                          f"{self.names[t.target]}.{self._input_name(t.target, t.target_index)}": t
+                          for t in self._snapshot[0]}
+        steps = []
+        for unit in units:
+            if isinstance(unit, str):
+                steps.append((index[unit], self.participants[unit], self.decimation[unit]))
+                continue
+            members, torn = plan.blocks[unit]
+            members = [n for n in self.order if n in members]  # the order of the untorn connections
+            block = _Block([(index[n], self.participants[n]) for n in members],
+                           [(torn_transfers[label], label) for label in torn])
+            steps.append((-1, block, 1))
+        return steps
+
+    def _output_name(self, i: int, slot: int) -> str:
+        buffers = self._plist[i].buffers
+        return next(n for n, s in zip(buffers.output_names, buffers.output_slots) if s == ("real", slot))
+
+    def _input_name(self, i: int, slot: int) -> str:
+        buffers = self._plist[i].buffers
+        return next(n for n, s in zip(buffers.input_names, buffers.input_slots) if s == ("real", slot))
 
     def published(self, name: str) -> np.ndarray:
         """The Real output values of participant ``name`` as consumers and observers see them now."""
@@ -364,6 +364,59 @@ class FixedStepAlgorithm:
                 self._warned.add((participant.name, kind, name))
                 log.warning("participant '%s': %s '%s' is %s at t = %g s", participant.name, kind, name, value, time)
 
+    def _step_participant(self, i: int, participant: Participant, t: float, step: float) -> None:
+        """One participant's step: inputs (checked where a scale could overflow them), doStep,
+        outputs (checked finite), then the immediate transfers out of it."""
+        if self._inputs_checked[i]:
+            self._check_finite(i, t, self._inputs[i])  # a connection's scale can overflow to inf
+        participant.set_inputs(self._inputs[i])
+        try:
+            participant.do_step(t, step)
+        except TerminationRequested as request:
+            self.termination = self.termination or request
+        participant.get_outputs()
+        if self._checked[i]:
+            self._check_finite(i, t + step)
+        after = self._after.get(i)
+        if after is not None:
+            self._apply(after)
+
+    def _iterate(self, block: _Block, t: float, step: float) -> None:
+        """``loops: iterate``: step the block's members from saved states until the torn values
+        change by at most the tolerance (relative to max(1, |x|))."""
+        members, torn = block.members, block.torn
+        inputs, outputs = self._inputs, self._outputs
+        tolerance, limit = self.loops.tolerance, self.loops.max_iterations
+        states = [participant.save_state() for _, participant in members]
+        worst, where = math.inf, ""
+        try:
+            for iteration in range(1, limit + 1):
+                for i, participant in members:
+                    self._step_participant(i, participant, t, step)
+                worst = 0.0
+                for transfer, label in torn:
+                    new = transfer.scale * outputs[transfer.source][transfer.source_index] + transfer.offset
+                    change = abs(new - inputs[transfer.target][transfer.target_index]) / max(1.0, abs(new))
+                    if not change <= worst:
+                        worst, where = change, label
+                    inputs[transfer.target][transfer.target_index] = new
+                if worst <= tolerance:
+                    break
+                for (_, participant), state in zip(members, states):
+                    participant.restore_state(state)
+            else:
+                raise AlgebraicLoopError(
+                    f"loops: iterate did not converge at t = {t:g} s within {limit} iterations: the value on "
+                    f"{where} still changed by {worst:.3g} (relative; the tolerance is {tolerance:g}). Raise "
+                    f"loops.max_iterations, or break the loop with 'loops: delay'")
+        finally:
+            for (_, participant), state in zip(members, states):
+                participant.free_state(state)
+        stats = self.loop_iterations
+        stats["steps"] += 1
+        stats["iterations"] += iteration
+        stats["max"] = max(stats["max"], iteration)
+
     def do_step(self, step_index: int, t: float, t_next: float | None = None) -> None:
         """Macro step ``step_index``: from ``t = t_k`` to ``t_k + T_s``.
 
@@ -377,8 +430,7 @@ class FixedStepAlgorithm:
         request (the first one, if several ask) and :class:`Execution` stops.
         """
         self._apply(self._snapshot)
-        inputs, after, checked, h, clock = self._inputs, self._after, self._checked, self.base_step, self.clock
-        inputs_checked = self._inputs_checked
+        h, clock, step_participant = self.base_step, self.clock, self._step_participant
         sizes: dict[int, float] = {1: t_next - t} if t_next is not None else {}
         for i, participant, factor in self._steps:
             if step_index % factor:
@@ -386,18 +438,10 @@ class FixedStepAlgorithm:
             step = sizes.get(factor)
             if step is None:
                 step = sizes[factor] = clock(step_index + factor) - t if clock is not None else h * factor
-            if inputs_checked[i]:
-                self._check_finite(i, t, inputs[i])  # a connection's scale can overflow to inf
-            participant.set_inputs(inputs[i])
-            try:
-                participant.do_step(t, step)
-            except TerminationRequested as request:
-                self.termination = self.termination or request
-            participant.get_outputs()
-            if checked[i]:
-                self._check_finite(i, t + step)
-            if i in after:
-                self._apply(after[i])
+            if i < 0:  # a block of participants in an algebraic loop (loops: iterate)
+                self._iterate(participant, t, step)
+            else:
+                step_participant(i, participant, t, step)
         for _, (real, values), published, factor in self._pending:
             if (step_index + 1) % factor == 0:  # the time its last step computed is reached
                 published[0][:] = real

@@ -484,6 +484,38 @@ class FMUParticipant:
         # an instance keeps the loggingOn it was instantiated with: part of what may be reused
         return f"{self.info.sha256}:{self.interface}:{int(self.logging_on)}"
 
+    # -- FMU state (loops: iterate) ----------------------------------------------------------------
+
+    def state_problem(self) -> str | None:
+        """Why this participant cannot save and restore its state (None when it can)."""
+        if self.fmi_version == 1:
+            return "FMI 1.0 has no FMU state functions"
+        if self.interface != "co-simulation":
+            return "a Model Exchange participant's solver state is not saved with the FMU state"
+        if not self.info.can_get_set_state:
+            return f"{self.path.name} does not declare canGetAndSetFMUstate"
+        return None
+
+    def save_state(self):
+        """The FMU's state now (fmi2GetFMUstate / fmi3GetFMUState); give it back to free_state."""
+        if self.fmi_version == 2:
+            return self._guard("fmi2GetFMUstate", self._fmu.getFMUstate)
+        return self._guard("fmi3GetFMUState", self._fmu.getFMUState)
+
+    def restore_state(self, state) -> None:
+        if self.fmi_version == 2:
+            self._guard("fmi2SetFMUstate", self._fmu.setFMUstate, state)
+        else:
+            self._guard("fmi3SetFMUState", self._fmu.setFMUState, state)
+
+    def free_state(self, state) -> None:
+        if self._fmu is None:
+            return
+        if self.fmi_version == 2:
+            self._guard("fmi2FreeFMUstate", self._fmu.freeFMUstate, state)
+        else:
+            self._guard("fmi3FreeFMUState", self._fmu.freeFMUState, state)
+
     def discard_files(self) -> None:
         """Remove the extraction folder without calling into the FMU (a hard stop: the FMU may
         be stuck in a call, and the process ends next), and those of the process' FMU pool."""

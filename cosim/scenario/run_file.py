@@ -34,6 +34,7 @@ from cosim.description.run import (
     PROFILE_KINDS,
     ConnectionSpec,
     Limits,
+    LoopSpec,
     ParticipantSpec,
     RunSpec,
     SignalSpec,
@@ -263,7 +264,7 @@ def parse_run(data: Any, file: Path, text: str = "") -> RunSpec:
     reader = DocumentReader(str(file))
     top = reader.mapping(data, "", getattr(data, "line", 1), required=("time", "participants"),
                          optional=("name", "description", "algorithm", "on_nan", "connections",
-                                   "record", "output", "metrics", "timeout", "confirm_large"))
+                                   "record", "output", "metrics", "timeout", "confirm_large", "loops"))
     if top is None:
         reader.raise_if_problems()
     base = file.parent
@@ -331,12 +332,40 @@ def parse_run(data: Any, file: Path, text: str = "") -> RunSpec:
     output_dir = reader.string(onode, "dir", "output")
     metrics = _metrics(reader, top)
     limits = read_limits(reader, top)
+    loops = _loops(reader, top)
     return RunSpec(
         file=file, text=text, name=name, description=description, time=TimeSpec(start, stop, step),
         algorithm=algorithm, on_nan=on_nan, participants=tuple(participants),
         connections=tuple(connections), record=None if record is None else tuple(record),
         output_dir=output_dir, formats=tuple(formats), lines=reader.lines,
-        problems=tuple(reader.problems), broken=frozenset(broken), metrics=metrics, limits=limits)
+        problems=tuple(reader.problems), broken=frozenset(broken), metrics=metrics, limits=limits,
+        loops=loops)
+
+
+def _loops(reader: DocumentReader, top: LineDict) -> LoopSpec:
+    """``loops: iterate`` or ``loops: {policy: iterate, break: [a.y -> b.u], tolerance: 1e-10,
+    max_iterations: 50}``."""
+    if "loops" not in top:
+        return LoopSpec()
+    node = top["loops"]
+    if isinstance(node, str):
+        node = LineDict({"policy": node})
+        node.line, node.key_lines = top.line_of("loops"), {"policy": top.line_of("loops")}
+    node = reader.mapping(node, "loops", top.line_of("loops"), required=("policy",),
+                          optional=("break", "tolerance", "max_iterations"))
+    if node is None:
+        return LoopSpec()
+    policy = reader.string(node, "policy", "loops", choices=("error", "delay", "iterate")) or "error"
+    breaks = reader.string_list(node, "break", "loops") or []
+    tolerance = reader.number(node, "tolerance", "loops", default=1e-10, positive=True)
+    limit = reader.get(node, "max_iterations", "loops", (int,), "an integer >= 1", default=50)
+    if not (isinstance(limit, int) and 1 <= limit <= 10_000):
+        reader.add("loops.max_iterations", node.line_of("max_iterations"), f"must be in [1, 10000], got {limit!r}")
+        limit = 50
+    if tolerance is None or not (math.isfinite(tolerance) and tolerance > 0):
+        tolerance = 1e-10
+    return LoopSpec(policy, tuple(" -> ".join(part.strip() for part in b.split("->")) for b in breaks),
+                    float(tolerance), int(limit))
 
 
 def read_limits(reader: DocumentReader, top: LineDict) -> Limits:

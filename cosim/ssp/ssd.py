@@ -154,14 +154,16 @@ def _read_experiment(element, reader: ElementReader, system: ImportedSystem) -> 
     except ValueError as exc:
         reader.problem(element, path, f"invalid time: {exc}")
     osp_step = cosim_step = None
+    osp_algorithm = False
 
     def handle(annotation, kind) -> bool:
-        nonlocal osp_step, cosim_step
+        nonlocal osp_step, cosim_step, osp_algorithm
         for item in annotation:
             name = qname(item)
             if kind == "com.opensimulationplatform" and name == "osp:Algorithm":
                 for algorithm in item:
                     if qname(algorithm) == "osp:FixedStepAlgorithm" and algorithm.get("baseStepSize"):
+                        osp_algorithm = True
                         try:
                             osp_step = xs_float(algorithm.get("baseStepSize"))
                         except ValueError as exc:
@@ -185,6 +187,9 @@ def _read_experiment(element, reader: ElementReader, system: ImportedSystem) -> 
         else:
             reader.unsupported(child, path)
     system.step = cosim_step if cosim_step is not None else osp_step
+    if system.algorithm is None and osp_algorithm:
+        # libcosim's (OSP's) fixed-step algorithm: every participant steps from the values at t_k
+        system.algorithm = "jacobi"
 
 
 def _read_system(element, reader: ElementReader, system: ImportedSystem, root_dir: Path, ssd_dir: Path,

@@ -15,7 +15,9 @@ from typing import Any
 from cosim.description.run import ParticipantSpec, RunSpec
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem, did_you_mean
+from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master.connections import Connection, Endpoint, check_connections
+from cosim.master.loops import LoopPolicy
 from cosim.master.roles import ROLES, Role, interface_problems
 from cosim.master.time import step_ratio, to_ticks
 from cosim.participants.fmu_archive import FMUInfo
@@ -34,6 +36,14 @@ class System:
     decimation: dict[str, int]
     recorded: list[str]  # participant.variable
     fmus: dict[str, FMUInfo] = field(default_factory=dict)
+
+    def algorithm(self, recorded: dict[str, list[str]] | None = None) -> FixedStepAlgorithm:
+        """The master algorithm of this system (ordering, NaN policy, loop policy of the spec);
+        AlgebraicLoopError for a loop the policy refuses."""
+        spec = self.spec
+        loops = LoopPolicy(spec.loops.policy, spec.loops.break_at, spec.loops.tolerance, spec.loops.max_iterations)
+        return FixedStepAlgorithm(self.participants, self.connections, spec.time.step, self.decimation, recorded,
+                                  spec.algorithm, spec.on_nan, loops)
 
 
 class _Collector(DocumentReader):

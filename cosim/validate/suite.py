@@ -389,7 +389,6 @@ def check_suite(suite: Suite) -> None:
     re-wiring that closes an algebraic loop) is found before anything runs.
     """
     from cosim.errors import CosimError
-    from cosim.master.algorithm import FixedStepAlgorithm
     from cosim.system.build import build_system
     from cosim.validate.criteria import check_signals
 
@@ -406,8 +405,7 @@ def check_suite(suite: Suite) -> None:
                                         f"only an FMU participant can be swapped for another FMU; '{name}' is {found}"))
         try:
             system = build_system(apply_variant(spec, task))
-            FixedStepAlgorithm(system.participants, system.connections, system.spec.time.step,
-                               system.decimation, None, system.spec.algorithm)  # algebraic loops
+            system.algorithm()  # algebraic loops and the loop policy
         except ConfigError as exc:
             problems.extend(Problem(suite_file, None, f"{where}: {p.file}", p.message) if p.file.startswith("set:")
                             else Problem(p.file, p.line, f"{where}: {p.path}" if p.path else where, p.message)
