@@ -27,6 +27,7 @@ from typing import Any
 
 from cosim.errors import ResultsWriteError, RunInterrupted, RunTimeout
 from cosim.master.algorithm import FixedStepAlgorithm
+from cosim.master.connections import split_signal
 from cosim.master.execution import Execution
 from cosim.observers import CsvSink, ParquetSink, Recorder
 from cosim.runtime.guard import RunGuard
@@ -109,8 +110,9 @@ def _metadata_of(system: System, algorithm: FixedStepAlgorithm, overrides: dict)
         "decimation": system.decimation,
         "recorded": system.recorded,
         "metrics_kind": (spec.metrics or {}).get("kind"),
-        "units": {signal: system.participants[signal.partition(".")[0]].outputs[signal.partition(".")[2]].unit
-                  for signal in system.recorded},
+        "units": signal_units(system),
+        "aliases": dict(system.aliases),
+        "notes": list(spec.notes),
         "types": signal_types(system),
         "fmus": {name: {"path": str(info.path), "sha256": info.sha256, "fmi_version": info.fmi_version,
                         "token": info.token, "model_name": info.model_name,
@@ -220,13 +222,13 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
 def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: dict, progress: bool,
          chunk_rows: int, hard_stop: bool, last_words) -> RunResult:
     spec = system.spec
-    algorithm = system.algorithm(_recorded_by_participant(system.recorded))
+    algorithm = system.algorithm(_recorded_by_participant(system.recorded, list(system.participants)))
     metadata = _metadata_of(system, algorithm, overrides)
     types = signal_types(system)
-    recorder = Recorder(algorithm, system.recorded, [], chunk_rows=chunk_rows, types=types)
+    recorder = Recorder(algorithm, system.recorded, [], chunk_rows=chunk_rows, types=types, aliases=system.aliases)
     execution = Execution(algorithm, spec.time.start, spec.time.stop, [recorder])  # checks the time grid
     if out is not None:
-        recorder.sinks = _open_sinks(out, ["time", *system.recorded], types, formats)
+        recorder.sinks = _open_sinks(out, recorder.columns, types, formats)
         _write_json(out / "run.json", metadata)
     run = _RunState(system, execution, recorder, metadata, out, child_reporter(), last_words)
     limits = spec.limits
@@ -368,18 +370,24 @@ class _RunState:
               flush=True)
 
 
+def _variable_of(system: System, signal: str):
+    participant, variable = split_signal(system.aliases.get(signal, signal), list(system.participants))
+    return system.participants[participant].outputs[variable]
+
+
 def signal_types(system: System) -> dict[str, str]:
-    """The FMI type of every recorded signal (``Float64`` for controllers and sources)."""
-    types = {}
-    for signal in system.recorded:
-        participant, _, variable = signal.partition(".")
-        types[signal] = system.participants[participant].outputs[variable].fmi_type
-    return types
+    """The FMI type of every recorded column (``Float64`` for controllers and sources)."""
+    return {signal: _variable_of(system, signal).fmi_type for signal in [*system.recorded, *system.aliases]}
 
 
-def _recorded_by_participant(signals: list[str]) -> dict[str, list[str]]:
+def signal_units(system: System) -> dict[str, str]:
+    """The unit of every recorded column ("" when it has none)."""
+    return {signal: _variable_of(system, signal).unit for signal in [*system.recorded, *system.aliases]}
+
+
+def _recorded_by_participant(signals: list[str], names: list[str]) -> dict[str, list[str]]:
     result: dict[str, list[str]] = {}
     for signal in signals:
-        participant, _, variable = signal.partition(".")
+        participant, variable = split_signal(signal, names)
         result.setdefault(participant, []).append(variable)
     return result

@@ -99,6 +99,7 @@ class ConnectionSpec:
     offset: float = 0.0
     convert: str | None = None
     explicit: bool = False  # scale or offset given: a declared conversion
+    mapping: tuple = ()  # ((source value, target value), ...): a value map (SSP mapping transformations)
 
 
 @dataclass(frozen=True)
@@ -123,6 +124,8 @@ class RunSpec:
     broken: frozenset = frozenset()  # participants whose definition has a problem
     limits: Limits = Limits()
     loops: LoopSpec = LoopSpec()
+    aliases: tuple = ()  # ((column, participant.variable), ...): recorded under another name (SSP system outputs)
+    notes: tuple = ()  # what a reader decided on the user's behalf, for run.json
     set_by: dict = field(default_factory=dict)  # key path -> "--set plant.m": values from overrides
 
     def participant(self, name: str) -> ParticipantSpec:

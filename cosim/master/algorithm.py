@@ -96,6 +96,18 @@ CASTS: dict[str | None, Callable[[object], object] | None] = {
 }
 
 
+def _mapped(pairs: tuple, then: Callable[[object], object] | None) -> Callable[[object], object]:
+    """A value map (SSP's Boolean / Integer / Enumeration mapping transformations): mapped values
+    are replaced, others passed on. Booleans and integers in the Float lane arrive as floats, and
+    ``1.0``, ``1`` and ``True`` are one key of a dict."""
+    table = dict(pairs)
+
+    def convert(value):
+        value = table.get(value, value)
+        return then(value) if then is not None else value
+    return convert
+
+
 @dataclass
 class _Block:
     """Participants iterated together (``loops: iterate``): ``members`` as (index, participant) in
@@ -216,12 +228,13 @@ class FixedStepAlgorithm:
             s_lane, s_index = source.output_slot(c.source.variable)
             t_lane, t_index = target.input_slot(c.target.variable)
             cast = getattr(c, "cast", None)
-            if s_lane == t_lane == "real" and cast is None:
+            if s_lane == t_lane == "real" and cast is None and not c.mapping:
                 reals.append(Transfer(index[c.source.participant], s_index, index[c.target.participant], t_index,
                                       c.scale, c.offset))
             else:
                 values.append(ValueTransfer(index[c.source.participant], s_lane, s_index,
-                                            index[c.target.participant], t_lane, t_index, CASTS[cast],
+                                            index[c.target.participant], t_lane, t_index,
+                                            _mapped(c.mapping, CASTS[cast]) if c.mapping else CASTS[cast],
                                             c.scale, c.offset))
         return reals, values
 

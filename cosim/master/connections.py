@@ -69,14 +69,28 @@ class Endpoint:
     variable: str
 
     @classmethod
-    def parse(cls, text: str) -> Endpoint:
-        participant, dot, variable = str(text).partition(".")
-        if not dot or not participant or not variable:
+    def parse(cls, text: str, participants=None) -> Endpoint:
+        """Split ``participant.variable``. A participant name may contain dots (the hierarchical
+        names of an SSP's nested systems, ``sub.plant``): with ``participants`` given, the longest
+        of them that ``text`` starts with (followed by a dot) is the participant."""
+        participant, variable = split_signal(str(text), participants)
+        if not participant or not variable:
             raise ValueError(f"'{text}' is not of the form participant.variable")
         return cls(participant, variable)
 
     def __str__(self) -> str:
         return f"{self.participant}.{self.variable}"
+
+
+def split_signal(text: str, participants=None) -> tuple[str, str]:
+    """``(participant, variable)`` of ``participant.variable`` (see :meth:`Endpoint.parse`)."""
+    if participants:
+        matches = [p for p in participants if text.startswith(p + ".") and len(text) > len(p) + 1]
+        if matches:
+            best = max(matches, key=len)
+            return best, text[len(best) + 1:]
+    participant, _, variable = text.partition(".")
+    return participant, variable
 
 
 @dataclass(frozen=True)
@@ -90,6 +104,7 @@ class Connection:
     convert: str | None = None  # auto (units) | real | integer | boolean (kinds)
     explicit: bool = False  # scale/offset were declared (even as 1 and 0): units are not compared
     cast: str | None = None  # resolved kind conversion: None | real | integer | boolean
+    mapping: tuple = ()  # ((source value, target value), ...): values mapped, others passed on
 
 
 @dataclass(frozen=True)
@@ -137,6 +152,10 @@ def type_problem(connection: Connection, source: Variable, target: Variable) -> 
     pair = f"{connection.source} is {source.fmi_type} but {connection.target} is {target.fmi_type}"
     if "Clock" in (source.type, target.type):
         return None, f"{pair}: Clock variables cannot be connected (cosim does not support clocks)"
+    if connection.mapping:
+        if source.type != target.type or source.type not in ("Boolean", "Integer", "Enumeration"):
+            return None, f"a value mapping connects Boolean, Integer or Enumeration variables of one kind; {pair}"
+        return None, None
     if connection.convert in _CASTS:
         sources, targets = _CASTS[connection.convert]
         if source.type not in sources or target.type not in targets:

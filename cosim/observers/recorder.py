@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cosim.master.algorithm import FixedStepAlgorithm
+from cosim.master.connections import split_signal
 from cosim.master.values import FMI_TYPES
 from cosim.observers.sinks import ResultSink
 
@@ -49,9 +50,14 @@ class Recorder:
     """
 
     def __init__(self, algorithm: FixedStepAlgorithm, signals: Sequence[str],
-                 sinks: Sequence[ResultSink] = (), chunk_rows: int = 500, types: Mapping[str, str] | None = None):
+                 sinks: Sequence[ResultSink] = (), chunk_rows: int = 500, types: Mapping[str, str] | None = None,
+                 aliases: Mapping[str, str] | None = None):
+        aliases = dict(aliases or {})  # column -> the signal it shows (an SSP system's outputs)
+        signals = [*signals, *aliases]
+        self._sources_of = {column: aliases.get(column, column) for column in signals}
         self.columns = ["time", *signals]
-        self.types = {"time": "Float64", **{s: (types or {}).get(s, "Float64") for s in signals}}
+        types = dict(types or {})
+        self.types = {"time": "Float64", **{s: types.get(s, types.get(aliases.get(s, s), "Float64")) for s in signals}}
         self.sinks = list(sinks)
         self.chunk_rows = chunk_rows
         self._algorithm = algorithm
@@ -76,8 +82,8 @@ class Recorder:
     def _bind(self) -> None:
         algorithm = self._algorithm
         sources, value_sources = [], []
-        for signal in self._signals:
-            participant, _, variable = signal.partition(".")
+        for column in self._signals:
+            participant, variable = split_signal(self._sources_of[column], algorithm.names)
             lane, index = algorithm.participants[participant].buffers.output_slot(variable)
             if lane == "real":
                 sources.append((algorithm.published(participant), index))

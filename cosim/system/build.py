@@ -16,7 +16,7 @@ from cosim.description.run import ParticipantSpec, RunSpec
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem, did_you_mean
 from cosim.master.algorithm import FixedStepAlgorithm
-from cosim.master.connections import Connection, Endpoint, check_connections
+from cosim.master.connections import Connection, Endpoint, check_connections, split_signal
 from cosim.master.loops import LoopPolicy
 from cosim.master.roles import ROLES, Role, interface_problems
 from cosim.master.time import step_ratio, to_ticks
@@ -36,6 +36,7 @@ class System:
     decimation: dict[str, int]
     recorded: list[str]  # participant.variable
     fmus: dict[str, FMUInfo] = field(default_factory=dict)
+    aliases: dict[str, str] = field(default_factory=dict)  # recorded column -> the signal it shows
 
     def algorithm(self, recorded: dict[str, list[str]] | None = None) -> FixedStepAlgorithm:
         """The master algorithm of this system (ordering, NaN policy, loop policy of the spec);
@@ -147,7 +148,8 @@ def _record_list(spec: RunSpec, participants: dict[str, Any], out: _Collector) -
     result = []
     for i, item in enumerate(spec.record):
         path = f"record[{i}]"
-        name, dot, variable = item.partition(".")
+        name, variable = split_signal(item, [p.name for p in spec.participants])
+        dot = "." if variable else ""
         if dot and name not in participants and (name in spec.broken or any(p.name == name for p in spec.participants)):
             continue  # that participant already has a problem of its own
         if not dot or name not in participants:
@@ -172,9 +174,10 @@ def _record_list(spec: RunSpec, participants: dict[str, Any], out: _Collector) -
 def _driven_inputs(spec: RunSpec, source: ParticipantSpec, built: dict[str, Any]) -> dict[str, Any]:
     """Signal name -> the input Variable that a connection from it drives (built participants)."""
     driven = {}
+    names = [p.name for p in spec.participants]
     for cspec in spec.connections:
         try:
-            a, b = Endpoint.parse(cspec.source), Endpoint.parse(cspec.target)
+            a, b = Endpoint.parse(cspec.source, names), Endpoint.parse(cspec.target, names)
         except ValueError:
             continue
         target = built.get(b.participant)
@@ -274,12 +277,13 @@ def build_system(spec: RunSpec) -> System:
     connection_paths = []
     for cspec in spec.connections:
         try:
-            source, target = Endpoint.parse(cspec.source), Endpoint.parse(cspec.target)
+            source, target = Endpoint.parse(cspec.source, declared), Endpoint.parse(cspec.target, declared)
         except ValueError:
             continue  # reported by the schema
         if any(end.participant not in participants and end.participant in declared for end in (source, target)):
             continue  # that participant already has a problem of its own
-        connections.append(Connection(source, target, cspec.scale, cspec.offset, cspec.convert, cspec.explicit))
+        connections.append(Connection(source, target, cspec.scale, cspec.offset, cspec.convert, cspec.explicit,
+                                      mapping=cspec.mapping))
         connection_paths.append(cspec.path)
     connections, connection_paths = _expand_arrays(participants, connections, connection_paths, out)
     resolved, problems = check_connections(participants, connections)
@@ -299,6 +303,25 @@ def build_system(spec: RunSpec) -> System:
         if after is not None and (not isinstance(after, (int, float)) or isinstance(after, bool)
                                   or (spec.time.stop is not None and after >= spec.time.stop)):
             out.add("metrics.after", f"must be a time before time.stop = {spec.time.stop} s, got {after!r}")
+    aliases = _aliases(spec, participants, recorded, out)
     if out.problems:
         raise ConfigError(out.problems)
-    return System(spec, participants, resolved, decimation, recorded, infos)
+    return System(spec, participants, resolved, decimation, recorded, infos, aliases)
+
+
+def _aliases(spec: RunSpec, participants: dict[str, Any], recorded: list[str], out: _Collector) -> dict[str, str]:
+    """Columns recorded under another name (an SSP system's outputs: ``root.y`` shows ``c.x``)."""
+    aliases = {}
+    names = list(participants)
+    for column, signal in spec.aliases:
+        name, variable = split_signal(signal, names)
+        if name not in participants or variable not in participants[name].outputs:
+            out.add("record", f"'{column}' would show '{signal}', which is not a participant output")
+            continue
+        if column in recorded or column in aliases:
+            out.add("record", f"'{column}' names a recorded signal already")
+            continue
+        aliases[column] = signal
+        if signal not in recorded:
+            recorded.append(signal)
+    return aliases

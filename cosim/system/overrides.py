@@ -13,6 +13,7 @@ from typing import Any
 from cosim.description.run import ParticipantSpec, RunSpec, SignalSpec
 from cosim.documents.loader import parse_set_value
 from cosim.errors import ConfigError, Problem, did_you_mean
+from cosim.master.connections import split_signal
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
@@ -45,6 +46,19 @@ def _override_source(spec: ParticipantSpec, values: Mapping[str, Any], problems:
     return replace(spec, signals=tuple(signals.values()))
 
 
+def _regrouped(overrides: Mapping[str, Mapping[str, Any]], names: list[str]) -> dict[str, dict[str, Any]]:
+    """``{"sub": {"plant.m": 1}}`` as ``{"sub.plant": {"m": 1}}`` when ``sub.plant`` is a
+    participant (the hierarchical names of an SSP's nested systems)."""
+    result: dict[str, dict[str, Any]] = {}
+    for participant, values in overrides.items():
+        for key, value in values.items():
+            name, variable = split_signal(f"{participant}.{key}", names)
+            if name not in names:
+                name, variable = participant, key
+            result.setdefault(name, {})[variable] = value
+    return result
+
+
 def apply_overrides(spec: RunSpec, overrides: Mapping[str, Mapping[str, Any]], source: str = "--set") -> RunSpec:
     """A copy of ``spec`` with parameters replaced; unknown participants are a ConfigError.
 
@@ -54,6 +68,7 @@ def apply_overrides(spec: RunSpec, overrides: Mapping[str, Mapping[str, Any]], s
     reported as ``--set plant.m: ...``, not at a line of the run file (``spec.set_by``).
     """
     names = [p.name for p in spec.participants]
+    overrides = _regrouped(overrides, names)
     problems = []
     for name in overrides:
         if name not in names:
