@@ -63,7 +63,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.system import load_system
 
     overrides = _overrides(args.set)
-    if args.file.lower().endswith(".ssp") or args.algorithm or args.step or args.stop:
+    from cosim.system import is_ssp
+
+    if is_ssp(args.file) or args.algorithm or args.step or args.stop:
         from cosim.system import load_run_system
 
         system = load_run_system(args.file, overrides, step=args.step, stop=args.stop, algorithm=args.algorithm)

@@ -1,4 +1,5 @@
-"""SSP archives: unpacked safely, once per file and process."""
+"""Where an SSD comes from: an SSP archive (unpacked safely, once per file and process), an unpacked
+folder, or a bare ``.ssd`` file."""
 
 from __future__ import annotations
 
@@ -37,3 +38,30 @@ def extract(ssp: Path) -> Path:
         atexit.register(_cleanup, folder)
         _EXTRACTED[key] = safe_extract(ssp, Path(folder), fmu=False)
     return _EXTRACTED[key]
+
+
+def is_ssp_input(path) -> bool:
+    """An .ssp archive, a bare .ssd, or a folder holding a SystemStructure.ssd."""
+    path = Path(path)
+    return path.suffix.lower() in (".ssp", ".ssd") or (path.is_dir() and (path / SSD_FILE).is_file())
+
+
+def open_source(path: Path) -> tuple[Path, Path, Path | None, str]:
+    """``(root folder, SSD file, confinement, label)`` of an SSP input.
+
+    An archive is unpacked and its sources must stay inside it (``confinement`` is the folder); an
+    unpacked folder or a bare ``.ssd`` may refer to FMUs next to it, in sibling folders
+    (``confinement`` None), as a user's own files do. ``label`` names the SSD in messages.
+    """
+    path = Path(path)
+    if path.is_dir():
+        ssd = path / SSD_FILE
+        if not ssd.is_file():
+            raise ConfigError([Problem(str(path), None, "", f"no {SSD_FILE} in this folder")])
+        return path, ssd, None, str(ssd)
+    if path.suffix.lower() == ".ssd":
+        if not path.is_file():
+            raise ConfigError([Problem(str(path), None, "", "SSD file not found")])
+        return path.parent, path, None, str(path)
+    root = extract(path)
+    return root, root / SSD_FILE, root, f"{path}!{SSD_FILE}"

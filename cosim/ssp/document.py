@@ -28,7 +28,7 @@ DESCRIPTIVE = {"description", "id", "generationTool", "generationDateAndTime", "
                "copyright", "license"}
 KNOWN_ANNOTATIONS = ("com.opensimulationplatform", "urn:cosim")
 SSV_TYPES = {"Real": ("Real",), "Integer": ("Integer", "Enumeration"), "Boolean": ("Boolean",),
-             "String": ("String",)}
+             "String": ("String",), "Enumeration": ("Enumeration", "Integer"), "Binary": ("Binary",)}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -39,9 +39,10 @@ SSV_TYPES = {"Real": ("Real",), "Integer": ("Integer", "Enumeration"), "Boolean"
 class Connector:
     name: str
     kind: str
-    type: str | None  # Real | Integer | Boolean | String, None: not declared
+    type: str | None  # Real | Integer | Boolean | String | Enumeration | Binary, None: not declared
     unit: str | None
     line: int | None
+    enumeration: str | None = None  # the ssd:Enumerations name of an Enumeration connector
 
 
 @dataclass
@@ -55,6 +56,8 @@ class Component:
     step: float | None
     line: int | None
     path: str
+    interface: str | None = None  # co-simulation | model-exchange (implementation=), None: the default
+    key: str = ""  # the hierarchical name inside the SSD (sub.c), for bindings and overrides
 
 
 @dataclass
@@ -69,11 +72,16 @@ class ImportedSystem:
     step: float | None
     algorithm: str | None
     on_nan: str | None
-    components: dict[str, Component]
+    components: dict[str, Component]  # by hierarchical name in the SSD (sub.c)
     connections: list[ConnectionSpec]
     lines: dict[str, int | None]
     problems: list[Problem]
     ignored: list[str] = field(default_factory=list)
+    inputs: dict[str, tuple[Connector, Any]] = field(default_factory=dict)  # top-level inputs and values
+    aliases: list[tuple[str, str]] = field(default_factory=list)  # top-level outputs (column, signal)
+    notes: list[str] = field(default_factory=list)
+    source_participant: str = ""  # the participant of the top-level inputs
+    ssd_label: str = ""  # the SSD in messages: x.ssp!SystemStructure.ssd, or the file
 
 
 class ElementReader:
@@ -85,6 +93,8 @@ class ElementReader:
         self.problems: list[Problem] = []
         self.ignored: list[str] = []
         self.failed: set[str] = set()  # components with a problem of their own
+        self.confinement: Path | None = None  # sources must stay inside this folder (an archive's)
+        self.enumerations: dict[str, list[str]] = {}  # ssd:Enumerations: name -> item names
 
     def problem(self, element, path: str, message: str, where: str | None = None) -> None:
         line = getattr(element, "sourceline", None)

@@ -10,11 +10,14 @@ reader walks *every* element and attribute and sorts it into one of three bins:
   ``ssd:ConnectorGeometry``, ``ssd:ConnectionGeometry``, ``ssd:SystemGeometry``,
   ``ssd:GraphicalElements``), descriptive attributes (``description``, ``id``, generation
   metadata), annotations of types cosim does not know (SSP requires tools to ignore those);
-* **unsupported**: everything else (nested systems, system connectors, signal dictionaries,
-  parameter mappings, non-FMU components, Model Exchange implementation, enumeration or binary
-  types, boolean/integer/enumeration mapping transformations, system-level parameter bindings,
-  unknown elements and attributes). Each is a :class:`cosim.errors.Problem` naming the element,
-  its line and file; all are reported together as one :class:`cosim.errors.ConfigError`.
+* **unsupported**: everything else (signal dictionaries, components that are not FMUs (nested
+  SSP packages, SSD references), proxy URIs as sources, parameter connections, unknown elements and
+  attributes). Each is a :class:`cosim.errors.Problem` naming the element, its line and file; all
+  are reported together as one :class:`cosim.errors.ConfigError`.
+
+Nested systems and the connectors of systems are flattened (:mod:`cosim.ssp.systems`);
+parameter bindings and mappings are read by :mod:`cosim.ssp.ssv`. The input may be an ``.ssp``
+archive, an unpacked folder or a bare ``.ssd`` (:func:`cosim.ssp.archive.open_source`).
 
 Semantics implemented (SSP 1.0, section numbers of the standard's XSD documentation):
 
@@ -23,10 +26,14 @@ Semantics implemented (SSP 1.0, section numbers of the standard's XSD documentat
   conversion between the two connectors' units (``ssd:Units`` definitions, falling back to
   cosim's table :data:`cosim.ssp.units.KNOWN`), skipped with ``suppressUnitConversion="true"``;
   ``factor``/``offset`` come from an optional ``ssc:LinearTransformation``.
-* ``ssd:ParameterBinding``: an ``ssv:ParameterSet`` from ``source`` (relative to the SSD) or
-  inline in ``ssd:ParameterValues``; ``prefix`` is stripped from parameter names; each value
-  must have the FMU variable's type (ssv:Real for Real, ssv:Integer for Integer, ...). Bindings
-  apply in document order, later values win.
+* ``ssd:ParameterBinding`` (components and systems): an ``ssv:ParameterSet`` from ``source``
+  (relative to the SSD) or inline in ``ssd:ParameterValues``, through an optional
+  ``ssd:ParameterMapping``; ``prefix`` is stripped from parameter names; each value must have the
+  FMU variable's type. Bindings of one element apply in document order (later values win); a
+  system's bindings name ``element.variable`` paths relative to it and override the bindings of
+  the elements inside it (the outer level wins).
+* Connections may carry ``ssc:LinearTransformation`` or a Boolean / Integer / Enumeration
+  mapping transformation (a value map; values it does not list pass unchanged).
 * ``ssd:DefaultExperiment``: ``startTime``, ``stopTime``; the communication step from cosim's
   annotation (``urn:cosim``, ``cosim:Experiment step=...``), else libcosim's
   (``com.opensimulationplatform``, ``osp:FixedStepAlgorithm baseStepSize=...``), else the
@@ -45,9 +52,9 @@ from urllib.parse import unquote
 
 from cosim.description.run import NAME_PATTERN, ConnectionSpec
 from cosim.errors import ConfigError, FMUError, Problem, did_you_mean
-from cosim.master.connections import normalise_unit
+from cosim.master.connections import normalise_unit, split_signal
 from cosim.participants.fmu_archive import read_fmu_info
-from cosim.ssp.archive import SSD_FILE, extract
+from cosim.ssp.archive import open_source
 from cosim.ssp.document import (
     FMU_TYPES,
     GRAPHICAL,
@@ -61,7 +68,9 @@ from cosim.ssp.document import (
     xs_bool,
     xs_float,
 )
-from cosim.ssp.ssv import read_binding
+from cosim.ssp.ssv import apply_values, read_binding
+from cosim.ssp.systems import RawConnection, SystemNode, flatten
+from cosim.ssp.transforms import MAPPINGS, Transform, read_transformation
 from cosim.ssp.units import KNOWN, UnitDef, conversion
 from cosim.ssp.xml import parse, qname
 
@@ -76,9 +85,9 @@ def read_ssp(ssp: Path | str, prefix: str = "", overrides: Mapping[str, Any] | N
     ``overrides`` maps ``component.variable`` to values that replace the parameter bindings'.
     """
     ssp = Path(ssp)
-    root_dir = extract(ssp)
-    ssd_path = root_dir / SSD_FILE
-    reader = ElementReader(ssp, f"{ssp}!{SSD_FILE}")
+    root_dir, ssd_path, confinement, where = open_source(ssp)
+    reader = ElementReader(ssp, where)
+    reader.confinement = confinement
     text = ssd_path.read_text(encoding="utf-8", errors="replace")
     try:
         tree = parse(ssd_path)
@@ -93,7 +102,7 @@ def read_ssp(ssp: Path | str, prefix: str = "", overrides: Mapping[str, Any] | N
                                   f"(letters, digits, _); the run is named after the file, '{ssp.stem}'")
         name = ssp.stem
     system = ImportedSystem(ssp, text, name, 0.0, None, None, None, None, {}, [], {},
-                            reader.problems, reader.ignored)
+                            reader.problems, reader.ignored, ssd_label=where)
     if qname(root) != "ssd:SystemStructureDescription":
         reader.problem(root, "", f"the root element is {qname(root)}, expected ssd:SystemStructureDescription")
         return system
@@ -117,8 +126,8 @@ def read_ssp(ssp: Path | str, prefix: str = "", overrides: Mapping[str, Any] | N
             reader.annotations(child, "SystemStructureDescription")
         elif name == "ssd:MetaData" or name == "ssc:MetaData":
             reader.ignore(child, "", "metadata")
-        elif name == "ssd:Enumerations" and len(child) == 0:
-            continue
+        elif name == "ssd:Enumerations":
+            reader.enumerations.update(_read_enumerations(child, reader))
         else:
             reader.unsupported(child, "", "only ssd:System, ssd:Units, ssd:DefaultExperiment and "
                                           "ssd:Annotations are read at the top level")
@@ -126,7 +135,8 @@ def read_ssp(ssp: Path | str, prefix: str = "", overrides: Mapping[str, Any] | N
     if system_element is None:
         reader.problem(root, "", "no ssd:System element")
         return system
-    _read_system(system_element, reader, system, root_dir, ssd_path.parent, prefix, units, path_prefix)
+    top = _read_system(system_element, reader, root_dir, ssd_path.parent, prefix, "", units, path_prefix)
+    _to_imported(top, system, reader, units, prefix)
     _apply_overrides(system, overrides or {}, reader)
     for note in reader.ignored:
         log.info("%s: ignored %s", ssp.name, note)
@@ -192,56 +202,98 @@ def _read_experiment(element, reader: ElementReader, system: ImportedSystem) -> 
         system.algorithm = "jacobi"
 
 
-def _read_system(element, reader: ElementReader, system: ImportedSystem, root_dir: Path, ssd_dir: Path,
-                 prefix: str, units: dict[str, UnitDef], path_prefix: str) -> None:
-    spath = label(element)
+def _plain(name: str) -> str:
+    """A participant-name part: the name with anything but letters, digits and _ replaced."""
+    clean = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    return clean if NAME_PATTERN.match(clean) else "_" + clean
+
+
+def _read_enumerations(element, reader: ElementReader) -> dict[str, list[str]]:
+    """``ssd:Enumerations``: enumeration name -> item names (the values are the FMUs')."""
+    result = {}
+    for enumeration in element:
+        path = f"Enumerations/{label(enumeration)}"
+        if qname(enumeration) != "ssc:Enumeration":
+            reader.unsupported(enumeration, path, "expected ssc:Enumeration")
+            continue
+        items = [item.get("name", "") for item in enumeration if qname(item) == "ssc:Item"]
+        result[enumeration.get("name", "")] = items
+    return result
+
+
+def _read_system(element, reader: ElementReader, root_dir: Path, ssd_dir: Path, prefix: str, hierarchy: str,
+                 units: dict[str, UnitDef], path_prefix: str) -> SystemNode:
+    """One ``ssd:System`` and everything inside it; ``hierarchy`` is its participant-name prefix."""
+    name = element.get("name") or ""
+    spath = f"{path_prefix}{label(element)}"
     reader.attributes(element, spath, ("name",))
+    node = SystemNode(name if not hierarchy else name, spath, hierarchy, element.sourceline)
     connections_element = None
     for child in element:
-        name = qname(child)
-        if name == "ssd:Elements":
+        cname = qname(child)
+        if cname == "ssd:Elements":
+            inner = f"{spath}/Elements/" if hierarchy else path_prefix  # the top level's elements: short paths
             for item in child:
-                if qname(item) == "ssd:Component":
-                    component = _read_component(item, reader, root_dir, ssd_dir, prefix, units, path_prefix)
-                    if component is not None:
-                        if component.participant in {c.participant for c in system.components.values()}:
-                            reader.problem(item, component.path, f"two components map to participant "
-                                                                 f"'{component.participant}'")
-                            continue
-                        system.components[component.name] = component
-                        system.lines[component.path] = component.line
-                elif qname(item) == "ssd:System":
-                    reader.unsupported(item, f"{spath}/Elements/{label(item)}",
-                                       "nested systems (flatten the system first)")
-                else:
-                    reader.unsupported(item, f"{spath}/Elements/{label(item)}",
-                                       "only ssd:Component elements are supported")
-        elif name == "ssd:Connections":
+                _read_element(item, node, reader, root_dir, ssd_dir, prefix, units, inner)
+        elif cname == "ssd:Connections":
             connections_element = child
-        elif name == "ssd:Connectors":
-            if len(child):
-                reader.unsupported(child, spath, "connectors of the system itself (system inputs/outputs); "
-                                                 "cosim runs closed systems")
-        elif name == "ssd:ParameterBindings":
-            reader.unsupported(child, spath, "parameter bindings on the system; bind parameters on the "
-                                             "components")
-        elif name == "ssd:SignalDictionaries":
+        elif cname == "ssd:Connectors":
+            for connector in child:
+                _read_system_connector(connector, node, reader)
+        elif cname == "ssd:ParameterBindings":
+            for binding in child:
+                read_binding(binding, reader, node, root_dir, ssd_dir, units)
+        elif cname == "ssd:SignalDictionaries":
             reader.unsupported(child, spath, "signal dictionaries")
-        elif name == "ssd:Annotations":
+        elif cname == "ssd:Annotations":
             reader.annotations(child, spath)
-        elif name in GRAPHICAL:
+        elif cname in GRAPHICAL:
             reader.ignore(child, spath, "graphical information")
         else:
             reader.unsupported(child, spath)
     if connections_element is not None:
-        for node in connections_element:
-            if not isinstance(node.tag, str):  # an entity reference in the content
-                reader.unsupported(node, f"{spath}/Connections")
-        for index, connection in enumerate(c for c in connections_element if isinstance(c.tag, str)):
-            _read_connection(connection, index, reader, system, units, path_prefix)
+        for item in connections_element:
+            if not isinstance(item.tag, str):  # an entity reference in the content
+                reader.unsupported(item, f"{spath}/Connections")
+        for connection in (c for c in connections_element if isinstance(c.tag, str)):
+            raw = _read_connection(connection, reader, node, spath)
+            if raw is not None:
+                node.connections.append(raw)
+    return node
 
 
-def _read_component(element, reader: ElementReader, root_dir: Path, ssd_dir: Path, prefix: str,
+def _read_element(item, node: SystemNode, reader: ElementReader, root_dir: Path, ssd_dir: Path, prefix: str,
+                  units: dict[str, UnitDef], path_prefix: str) -> None:
+    kind = qname(item)
+    if kind == "ssd:Component":
+        component = _read_component(item, reader, root_dir, ssd_dir, prefix + node.prefix, node.prefix, units,
+                                    path_prefix)
+        if component is None:
+            return
+        taken = {c.participant for c in node.components.values()} | {_plain(s) for s in node.systems}
+        if component.participant in taken or component.name in node.components:
+            reader.problem(item, component.path, f"two elements map to participant '{component.participant}'")
+            return
+        node.components[component.name] = component
+    elif kind == "ssd:System":
+        name = item.get("name") or ""
+        if not name.strip():
+            reader.problem(item, f"{path_prefix}ssd:System", "a nested system has no name")
+            return
+        if name in node.systems or name in node.components:
+            reader.problem(item, f"{path_prefix}{label(item)}", f"two elements are named '{name}'")
+            return
+        node.systems[name] = _read_system(item, reader, root_dir, ssd_dir, prefix, f"{node.prefix}{_plain(name)}.",
+                                          units, path_prefix)
+    else:
+        reader.unsupported(item, f"{path_prefix}{label(item)}",
+                           "only ssd:Component and ssd:System elements are supported")
+
+
+_IMPLEMENTATIONS = {"any": None, "CoSimulation": "co-simulation", "ModelExchange": "model-exchange"}
+
+
+def _read_component(element, reader: ElementReader, root_dir: Path, ssd_dir: Path, prefix: str, hierarchy: str,
                     units: dict[str, UnitDef], path_prefix: str) -> Component | None:
     name = element.get("name") or ""
     cpath = f"{path_prefix}Component[{name}]"
@@ -254,19 +306,17 @@ def _read_component(element, reader: ElementReader, root_dir: Path, ssd_dir: Pat
         bad = True
     if ctype not in FMU_TYPES:
         reader.problem(element, cpath, f"component type '{ctype}' is not supported by cosim (only FMUs: "
-                                       f"{FMU_TYPES[0]}); nested SSP packages and SSDs must be flattened")
+                                       f"{FMU_TYPES[0]}); nested SSP packages and SSD references must be "
+                                       f"written as nested ssd:System elements")
         bad = True
     implementation = element.get("implementation", "any")
-    if implementation not in ("any", "CoSimulation"):
-        reader.problem(element, cpath, f"implementation '{implementation}' is not supported by cosim "
-                                       f"(Co-Simulation FMUs only)")
+    if implementation not in _IMPLEMENTATIONS:
+        reader.problem(element, cpath, f"implementation '{implementation}' is not an SSP implementation "
+                                       f"(any, CoSimulation, ModelExchange; ScheduledExecution is not supported)")
         bad = True
-    participant = prefix + name
-    if not NAME_PATTERN.match(participant):
-        clean = re.sub(r"[^A-Za-z0-9_]", "_", participant)
-        clean = clean if NAME_PATTERN.match(clean) else "_" + clean
-        reader.ignored.append(f"{cpath}: component name '{name}' is used as participant '{clean}'")
-        participant = clean
+    participant = prefix + (name if NAME_PATTERN.match(name) else _plain(name))
+    if not NAME_PATTERN.match(name) and name:
+        reader.ignored.append(f"{cpath}: component name '{name}' is used as participant '{participant}'")
     source = element.get("source")
     fmu = None
     info = None
@@ -274,18 +324,19 @@ def _read_component(element, reader: ElementReader, root_dir: Path, ssd_dir: Pat
         reader.problem(element, cpath, "component has no 'source' attribute")
         bad = True
     elif re.match(r"^[A-Za-z][A-Za-z0-9+.-]*:", source) and not source.startswith("file:"):
-        reader.problem(element, cpath, f"source '{source}' is a URI; cosim runs FMUs inside the archive only")
+        reader.problem(element, cpath, f"source '{source}' is a URI; cosim runs FMUs from files only")
         bad = True
     else:
         relative = unquote(source.removeprefix("file:"))  # a URI reference: %20 is a space
         fmu = (ssd_dir / relative).resolve()
-        if not fmu.is_relative_to(root_dir.resolve()):
+        confinement = reader.confinement
+        if confinement is not None and not fmu.is_relative_to(confinement.resolve()):
             reader.problem(element, cpath, f"source '{source}' points outside the archive")
             bad = True
         elif not fmu.is_file():
             available = sorted(str(p.relative_to(root_dir)) for p in root_dir.rglob("*.fmu"))
             reader.problem(element, cpath, f"FMU resource '{source}' is missing from {reader.ssp.name} "
-                                           f"(FMUs in the archive: {', '.join(available) or 'none'})")
+                                           f"(FMUs in it: {', '.join(available) or 'none'})")
             bad = True
         elif not bad:
             try:
@@ -293,7 +344,8 @@ def _read_component(element, reader: ElementReader, root_dir: Path, ssd_dir: Pat
             except FMUError as exc:
                 reader.problem(element, cpath, f"FMU '{source}': {exc}")
                 bad = True
-    component = Component(name, participant, fmu, info, {}, {}, None, element.sourceline, cpath)
+    component = Component(name, participant, fmu, info, {}, {}, None, element.sourceline, cpath,
+                          _IMPLEMENTATIONS.get(implementation), hierarchy + name)
     for child in element:
         cname = qname(child)
         if cname == "ssd:Connectors":
@@ -325,6 +377,50 @@ def _read_component(element, reader: ElementReader, root_dir: Path, ssd_dir: Pat
     return component
 
 
+_CONNECTOR_TYPES = ("ssc:Real", "ssc:Integer", "ssc:Boolean", "ssc:String", "ssc:Enumeration", "ssc:Binary")
+
+
+def _connector_type(element, reader: ElementReader, path: str) -> tuple[str | None, str | None, str | None, bool]:
+    """(type, unit, enumeration name, ok) of a connector's type element."""
+    ctype = unit = enumeration = None
+    for child in element:
+        cname = qname(child)
+        if cname in _CONNECTOR_TYPES:
+            ctype = cname[4:]
+            allowed = {"Real": ("unit",), "Enumeration": ("name",)}.get(ctype, ())
+            reader.attributes(child, path, allowed)
+            unit = child.get("unit")
+            enumeration = child.get("name") if ctype == "Enumeration" else None
+        elif cname == "ssd:Annotations":
+            reader.annotations(child, path)
+        elif cname in GRAPHICAL:
+            reader.ignore(child, path, "graphical information")
+        else:
+            reader.unsupported(child, path)
+            return None, None, None, False
+    return ctype, unit, enumeration, True
+
+
+_KINDS = ("input", "output", "parameter", "calculatedParameter", "inout")
+
+
+def _read_system_connector(element, node: SystemNode, reader: ElementReader) -> None:
+    name = element.get("name") or ""
+    path = f"{node.path}/Connector[{name}]"
+    if qname(element) != "ssd:Connector":
+        reader.unsupported(element, path, "expected ssd:Connector")
+        return
+    reader.attributes(element, path, ("name", "kind"))
+    kind = element.get("kind", "")
+    if kind not in _KINDS or kind == "inout" or kind == "calculatedParameter":
+        reader.problem(element, path, f"connector kind '{kind}' of a system is not supported (input, output, "
+                                      f"parameter are)")
+        return
+    ctype, unit, enumeration, ok = _connector_type(element, reader, path)
+    if ok:
+        node.connectors[name] = Connector(name, kind, ctype, unit, element.sourceline, enumeration)
+
+
 def _read_connector(element, reader: ElementReader, component: Component, units: dict[str, UnitDef]) -> None:
     name = element.get("name") or ""
     path = f"{component.path}/Connector[{name}]"
@@ -333,25 +429,12 @@ def _read_connector(element, reader: ElementReader, component: Component, units:
         return
     reader.attributes(element, path, ("name", "kind"))
     kind = element.get("kind", "")
-    if kind not in ("input", "output", "parameter", "calculatedParameter", "inout"):
+    if kind not in _KINDS:
         reader.problem(element, path, f"connector kind '{kind}' is not an SSP connector kind")
         return
-    ctype = unit = None
-    for child in element:
-        cname = qname(child)
-        if cname in ("ssc:Real", "ssc:Integer", "ssc:Boolean", "ssc:String"):
-            ctype = cname[4:]
-            reader.attributes(child, path, ("unit",) if ctype == "Real" else ())
-            unit = child.get("unit")
-        elif cname in ("ssc:Enumeration", "ssc:Binary"):
-            reader.unsupported(child, path, "enumeration and binary connectors")
-            return
-        elif cname == "ssd:Annotations":
-            reader.annotations(child, path)
-        elif cname in GRAPHICAL:
-            reader.ignore(child, path, "graphical information")
-        else:
-            reader.unsupported(child, path)
+    ctype, unit, enumeration, ok = _connector_type(element, reader, path)
+    if not ok:
+        return
     info = component.info
     if info is not None:
         variable = info.variables.get(name)
@@ -378,116 +461,126 @@ def _read_connector(element, reader: ElementReader, component: Component, units:
                                           f"connector and its own FMU variable")
             return
         unit = unit or variable.unit or None
-    component.connectors[name] = Connector(name, kind, ctype, unit, element.sourceline)
+    component.connectors[name] = Connector(name, kind, ctype, unit, element.sourceline, enumeration)
 
 
-def _read_connection(element, index: int, reader: ElementReader, system: ImportedSystem,
-                     units: dict[str, UnitDef], path_prefix: str) -> None:
-    label = (f"{element.get('startElement', '')}.{element.get('startConnector', '')} -> "
-             f"{element.get('endElement', '')}.{element.get('endConnector', '')}")
-    path = f"{path_prefix}Connection[{label}]"
+def _read_connection(element, reader: ElementReader, node: SystemNode, spath: str) -> RawConnection | None:
+    start = (element.get("startElement") or None, element.get("startConnector", ""))
+    end = (element.get("endElement") or None, element.get("endConnector", ""))
+    label_ = f"{start[0] or ''}.{start[1]} -> {end[0] or ''}.{end[1]}"
+    path = f"{spath}/Connection[{label_}]" if node.prefix else f"Connection[{label_}]"
     if qname(element) != "ssd:Connection":
         reader.unsupported(element, path, "expected ssd:Connection")
-        return
+        return None
     reader.attributes(element, path, ("startElement", "startConnector", "endElement", "endConnector",
                                       "suppressUnitConversion"))
-    factor, offset = 1.0, 0.0
-    transformed = False
+    transform = Transform()
     for child in element:
         cname = qname(child)
-        if cname == "ssc:LinearTransformation":
-            transformed = True
-            reader.attributes(child, path, ("factor", "offset"))
-            try:
-                factor = xs_float(child.get("factor", "1"))
-                offset = xs_float(child.get("offset", "0"))
-            except ValueError as exc:
-                reader.problem(child, path, f"invalid ssc:LinearTransformation: {exc}")
-                return
-        elif cname in ("ssc:BooleanMappingTransformation", "ssc:IntegerMappingTransformation",
-                       "ssc:EnumerationMappingTransformation"):
-            reader.unsupported(child, path, "only ssc:LinearTransformation is")
-            return
+        if cname == "ssc:LinearTransformation" or cname in MAPPINGS:
+            read = read_transformation(child, reader, path)
+            if read is None:
+                return None
+            transform = read
         elif cname == "ssd:Annotations":
             reader.annotations(child, path)
         elif cname in GRAPHICAL:
             reader.ignore(child, path, "graphical information")
         else:
             reader.unsupported(child, path)
-            return
+            return None
     try:
         suppress = xs_bool(element.get("suppressUnitConversion", "false"))
     except ValueError as exc:
         reader.problem(element, path, f"suppressUnitConversion: {exc}")
-        return
-    ends = []
-    for side in ("start", "end"):
-        owner, connector = element.get(f"{side}Element"), element.get(f"{side}Connector")
-        if owner is None:
-            reader.problem(element, path, f"{side}Connector '{connector}' is a connector of the system itself; "
-                                          f"cosim runs closed systems (connect components only)")
-            return
-        component = system.components.get(owner)
-        if component is None:
+        return None
+    for side, (owner, _) in (("start", start), ("end", end)):
+        if owner is not None and owner not in node.components and owner not in node.systems:
             if owner not in reader.failed:
-                names = [c for c in system.components]
-                hint = did_you_mean(owner, names)
-                reader.problem(element, path, f"{side}Element '{owner}' is not a component of the system{hint} "
-                                              f"(components: {', '.join(names)})")
-            return
-        if connector not in component.connectors:
-            known = list(component.connectors)
-            hint = did_you_mean(connector or "", known)
-            reader.problem(element, path, f"{side}Connector '{connector}' is not a connector of component "
-                                          f"'{owner}'{hint} (its connectors: {', '.join(known) or 'none'})")
-            return
-        ends.append((component, component.connectors[connector]))
-    (a, ca), (b, cb) = ends
-    drives = {("output", "input"), ("calculatedParameter", "parameter"), ("calculatedParameter", "input")}
-    if (cb.kind, ca.kind) in drives:
-        (a, ca), (b, cb) = (b, cb), (a, ca)
-    elif (ca.kind, cb.kind) not in drives:
-        reader.problem(element, path, f"cannot connect a '{ca.kind}' connector to a '{cb.kind}' connector "
-                                      f"(one must be an output and the other an input)")
-        return
-    if cb.kind == "parameter":
-        reader.problem(element, path, "parameter connections (calculatedParameter -> parameter) are not "
-                                      "supported by cosim")
-        return
-    if ca.type and cb.type and ca.type != cb.type:
-        reader.problem(element, path, f"type mismatch: {a.name}.{ca.name} is {ca.type} but {b.name}.{cb.name} "
-                                      f"is {cb.type}")
-        return
-    scale, shift = 1.0, 0.0
-    units_differ = bool(ca.unit and cb.unit and normalise_unit(ca.unit) != normalise_unit(cb.unit))
-    if not suppress and ca.unit and cb.unit and not same_unit(ca.unit, cb.unit, units):
-        source, target = units.get(ca.unit), units.get(cb.unit)
-        converted = conversion(source, target) if source and target else None
+                names = [*node.components, *node.systems]
+                reader.problem(element, path, f"{side}Element '{owner}' is not an element of the system"
+                                              f"{did_you_mean(owner, names)} (elements: {', '.join(names)})")
+            return None
+    if suppress:
+        transform = Transform(transform.factor, transform.offset, transform.mapping, transform.mapping_kind, True)
+    return RawConnection(start, end, transform, suppress, element.sourceline, path)
+
+
+def _unit_transform(units: dict[str, UnitDef]):
+    """The conversion between the units of a connection's two connectors (a Transform), or a
+    problem; identity when the file suppresses it or a side has no unit."""
+    def convert(source: Connector, sink: Connector, suppress: bool):
+        if source.type and sink.type and source.type != sink.type:
+            return f"type mismatch: {source.name} is {source.type} but {sink.name} is {sink.type}"
+        if sink.kind == "parameter" and source.kind == "calculatedParameter":
+            return "parameter connections (calculatedParameter -> parameter) are not supported by cosim"
+        differ = bool(source.unit and sink.unit and normalise_unit(source.unit) != normalise_unit(sink.unit))
+        if suppress or not source.unit or not sink.unit or same_unit(source.unit, sink.unit, units):
+            return Transform(decided=suppress or differ)
+        a, b = units.get(source.unit), units.get(sink.unit)
+        converted = conversion(a, b) if a and b else None
         if converted is None:
-            missing = [u for u, d in ((ca.unit, source), (cb.unit, target)) if d is None]
-            why = (f"unit(s) {', '.join(missing)} not defined in ssd:Units" if missing else
-                   "their base units differ")
-            reader.problem(element, path, f"cannot convert [{ca.unit}] to [{cb.unit}]: {why} (add a "
-                                          f"LinearTransformation with suppressUnitConversion=\"true\")")
-            return
-        scale, shift = converted
-    if (scale, shift) == (1.0, 0.0):
-        scale, shift = factor, offset
-    elif (factor, offset) != (1.0, 0.0):
-        scale, shift = factor * scale, factor * shift + offset
-    cpath = path
-    # The reader has decided the conversion (the file's suppressUnitConversion or transformation,
-    # or a conversion between the units' definitions, identity for Nm and N.m): a declared
-    # conversion for cosim's connection check, which would otherwise compare the unit names.
-    decided = suppress or transformed or units_differ
-    system.connections.append(ConnectionSpec(cpath, f"{a.participant}.{ca.name}", f"{b.participant}.{cb.name}",
-                                             scale, shift, None, explicit=decided))
-    system.lines[cpath] = element.sourceline
+            missing = [u for u, d in ((source.unit, a), (sink.unit, b)) if d is None]
+            why = f"unit(s) {', '.join(missing)} not defined in ssd:Units" if missing else "their base units differ"
+            return (f"cannot convert [{source.unit}] to [{sink.unit}]: {why} (add a LinearTransformation with "
+                    f"suppressUnitConversion=\"true\")")
+        return Transform(converted[0], converted[1], decided=True)
+    return convert
+
+
+def _to_imported(top: SystemNode, system: ImportedSystem, reader: ElementReader, units: dict[str, UnitDef],
+                 prefix: str) -> None:
+    """Flatten ``top`` into ``system``: components, connections, top-level inputs and outputs."""
+    root_name = _plain(top.name or system.name)
+    top.name = root_name
+    flat = flatten(top, reader.where, _unit_transform(units))
+    reader.problems.extend(flat.problems)
+    for component in flat.components:
+        system.components[component.key] = component
+        system.lines[component.path] = component.line
+    by_participant = {c.participant: c for c in flat.components}
+    system.source_participant = prefix + root_name
+    for source, target, transform, path, line in flat.connections:
+        mapping = _mapping_values(transform, source, target, by_participant, reader, path, line)
+        if mapping is None:
+            continue
+        if source.startswith(f"{root_name}."):
+            source = prefix + source
+        system.connections.append(ConnectionSpec(path, source, target, transform.factor, transform.offset, None,
+                                                 explicit=transform.decided, mapping=mapping))
+        system.lines[path] = line
+    system.inputs.update(flat.inputs)
+    system.aliases.extend((prefix + column, signal) for column, signal in flat.aliases)
+    apply_values(top, reader, units, system)
+
+
+def _mapping_values(transform: Transform, source: str, target: str, components: dict[str, Component],
+                    reader: ElementReader, path: str, line) -> tuple | None:
+    """The value pairs of a mapping (an enumeration map's item names as the two FMUs' values)."""
+    if transform.mapping_kind != "Enumeration":
+        return transform.mapping
+    ends = []
+    for signal in (source, target):
+        participant, variable = split_signal(signal, list(components))
+        component = components.get(participant)
+        mv = component.info.model_variables.get(variable) if component is not None and component.info else None
+        items = component.info.enumerations.get(mv.declared_type or "", {}) if mv is not None else {}
+        ends.append(items)
+    pairs = []
+    for a, b in transform.mapping:
+        if a not in ends[0] or b not in ends[1]:
+            reader.problems.append(Problem(reader.where, line, path, f"enumeration map entry {a} -> {b}: the items "
+                                                                     f"of {source} are {', '.join(ends[0])}, those of "
+                                                                     f"{target} are {', '.join(ends[1])}"))
+            return None
+        pairs.append((ends[0][a], ends[1][b]))
+    return tuple(pairs)
 
 
 def _apply_overrides(system: ImportedSystem, overrides: Mapping[str, Any], reader: ElementReader) -> None:
     for key, value in overrides.items():
-        name, dot, variable = str(key).partition(".")
+        name, variable = split_signal(str(key), list(system.components))
+        dot = "." if variable else ""
         component = system.components.get(name)
         if not dot or component is None:
             hint = did_you_mean(name, list(system.components))

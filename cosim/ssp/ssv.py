@@ -1,17 +1,27 @@
-"""Parameter bindings of an SSD component: ``ssd:ParameterBinding`` with an ``ssv:ParameterSet``
-from a ``.ssv`` file (relative to the SSD) or inline in ``ssd:ParameterValues``.
+"""Parameter bindings: ``ssd:ParameterBinding`` with an ``ssv:ParameterSet`` from a ``.ssv`` file
+(relative to the SSD) or inline in ``ssd:ParameterValues``, through an optional
+``ssd:ParameterMapping`` (an ``.ssm`` file or inline ``ssm:ParameterMapping``).
 
-``prefix`` is stripped from parameter names; each value must have the FMU variable's type
-(ssv:Real for Real, ssv:Integer for Integer, ...); bindings apply in document order, later
-values win; a value given in another unit than the variable's is converted.
+* ``prefix`` is stripped from the parameter names (a name without it is ignored, and logged);
+* a mapping entry renames a parameter (``source`` -> ``target``) and may transform its value
+  (``ssc:LinearTransformation`` for Real values, Boolean / Integer / Enumeration maps); parameters
+  it does not name are bound by their own name;
+* on a component, each value must have the FMU variable's type (ssv:Real for Real, ssv:Integer or
+  ssv:Enumeration (an item name) for an Enumeration, ...), and one given in another unit than the
+  variable's is converted; the bindings of one element apply in document order, later values win;
+* on a system, a name is a path relative to it: ``element.variable`` (``c.k``, ``inner.c.k``; a
+  leading own system name is accepted too, as some tools write it) or a connector of the system
+  itself (a top-level input's value). A system's values override those of the elements inside
+  it: the outer level wins (:func:`apply_values`).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from cosim.errors import did_you_mean
+from cosim.errors import Problem, did_you_mean
 from cosim.ssp.document import (
     SSV_TYPES,
     Component,
@@ -22,13 +32,29 @@ from cosim.ssp.document import (
     xs_bool,
     xs_float,
 )
+from cosim.ssp.transforms import read_transformation
 from cosim.ssp.units import UnitDef, conversion
 from cosim.ssp.xml import parse, qname
 
 
-def read_binding(element, reader: ElementReader, component: Component, root_dir: Path, ssd_dir: Path,
-                  units: dict[str, UnitDef]) -> None:
-    path = f"{component.path}/ParameterBinding"
+@dataclass
+class Value:
+    """One parameter value of a parameter set, after prefix and mapping."""
+
+    name: str
+    type: str  # Real | Integer | Boolean | String | Enumeration
+    value: Any
+    unit: str | None
+    line: int | None
+    where: str
+    path: str
+    raw: str = ""  # the value as written
+
+
+def read_binding(element, reader: ElementReader, owner, root_dir: Path, ssd_dir: Path,
+                 units: dict[str, UnitDef]) -> None:
+    """Read one ``ssd:ParameterBinding`` of ``owner`` (a Component or a SystemNode)."""
+    path = f"{owner.path}/ParameterBinding"
     if qname(element) != "ssd:ParameterBinding":
         reader.unsupported(element, path, "expected ssd:ParameterBinding")
         return
@@ -42,9 +68,7 @@ def read_binding(element, reader: ElementReader, component: Component, root_dir:
         reader.problem(element, path, f"sourceBase '{element.get('sourceBase')}' is not supported by cosim "
                                       f"(only SSD)")
         return
-    prefix = element.get("prefix", "")
-    parameter_set = None
-    where = reader.where
+    parameter_set, mapping, where = None, {}, reader.where
     for child in element:
         cname = qname(child)
         if cname == "ssd:ParameterValues":
@@ -54,8 +78,10 @@ def read_binding(element, reader: ElementReader, component: Component, root_dir:
                 return
             parameter_set = sets[0]
         elif cname == "ssd:ParameterMapping":
-            reader.unsupported(child, path, "parameter mappings (.ssm)")
-            return
+            read = _read_mapping(child, reader, path, root_dir, ssd_dir)
+            if read is None:
+                return
+            mapping = read
         elif cname == "ssd:Annotations":
             reader.annotations(child, path)
         else:
@@ -66,91 +92,135 @@ def read_binding(element, reader: ElementReader, component: Component, root_dir:
         if parameter_set is not None:
             reader.problem(element, path, "a parameter binding has both a source and inline ParameterValues")
             return
-        file = (ssd_dir / source).resolve()
-        where = f"{reader.ssp}!{source}"
-        if not file.is_relative_to(root_dir.resolve()):
-            reader.problem(element, path, f"parameter set source '{source}' points outside the archive")
+        loaded = _load(source, reader, element, path, ssd_dir, f"parameter set resource '{source}' of "
+                                                                 f"'{getattr(owner, 'name', '')}'")
+        if loaded is None:
             return
-        if not file.is_file():
-            reader.problem(element, path, f"parameter set resource '{source}' of component '{component.name}' "
-                                          f"is missing from {reader.ssp.name}")
-            return
-        try:
-            parameter_set = parse(file).getroot()
-        except Exception as exc:  # noqa: BLE001 - lxml.etree.XMLSyntaxError
-            reader.problem(element, path, f"parameter set '{source}' is not well-formed XML: {exc}")
-            return
+        parameter_set, where = loaded
     if parameter_set is None:
         reader.problem(element, path, "a parameter binding needs a source or inline ssd:ParameterValues")
         return
-    _read_parameter_set(parameter_set, reader, component, prefix, units, where)
+    values = _read_parameter_set(parameter_set, reader, owner.path, element.get("prefix", ""), units, where,
+                                 mapping)
+    if isinstance(owner, Component):
+        for value in values:
+            bind_to_component(value, owner, reader, units, reader.enumerations)
+    else:
+        owner.values.extend(values)
 
 
-def _read_parameter_set(element, reader: ElementReader, component: Component, prefix: str,
-                        units: dict[str, UnitDef], where: str) -> None:
-    path = f"{component.path}/{label(element)}"
+def _load(source: str, reader: ElementReader, element, path: str, ssd_dir: Path, what: str):
+    """The root element of an SSV / SSM file named by ``source``, and its label for messages."""
+    file = (ssd_dir / source).resolve()
+    if reader.confinement is not None and not file.is_relative_to(reader.confinement.resolve()):
+        reader.problem(element, path, f"source '{source}' points outside the archive")
+        return None
+    if not file.is_file():
+        reader.problem(element, path, f"{what} is missing from {reader.ssp.name}")
+        return None
+    try:
+        return parse(file).getroot(), f"{reader.ssp}!{source}"
+    except Exception as exc:  # noqa: BLE001 - lxml.etree.XMLSyntaxError
+        reader.problem(element, path, f"'{source}' is not well-formed XML: {exc}")
+        return None
+
+
+def _read_mapping(element, reader: ElementReader, path: str, root_dir: Path, ssd_dir: Path) -> dict | None:
+    """``ssd:ParameterMapping``: source name -> (target name, Transform or None)."""
+    reader.attributes(element, path, ("source", "type", "sourceBase"))
+    mapping_element, where = None, reader.where
+    if element.get("source"):
+        loaded = _load(element.get("source"), reader, element, path, ssd_dir,
+                       f"parameter mapping '{element.get('source')}'")
+        if loaded is None:
+            return None
+        mapping_element, where = loaded
+    else:
+        inline = [c for c in element if qname(c) == "ssm:ParameterMapping"]
+        mapping_element = inline[0] if inline else None
+    if mapping_element is None or qname(mapping_element) != "ssm:ParameterMapping":
+        reader.problem(element, path, "a parameter mapping needs a source (.ssm) or an inline ssm:ParameterMapping")
+        return None
+    result = {}
+    for entry in mapping_element:
+        if qname(entry) != "ssm:MappingEntry":
+            if qname(entry) not in ("ssm:Annotations", "ssc:Annotations"):
+                reader.unsupported(entry, path, "expected ssm:MappingEntry", where)
+            continue
+        reader.attributes(entry, path, ("source", "target", "suppressUnitConversion"), where)
+        transform = None
+        for child in entry:
+            if qname(child) in ("ssm:Annotations", "ssc:Annotations"):
+                continue
+            transform = read_transformation(child, reader, path, where)
+            if transform is None:
+                return None
+        if not entry.get("source") or not entry.get("target"):
+            reader.problem(entry, path, "a mapping entry needs source and target", where)
+            continue
+        result[entry.get("source")] = (entry.get("target"), transform)
+    return result
+
+
+def _read_parameter_set(element, reader: ElementReader, owner_path: str, prefix: str, units: dict[str, UnitDef],
+                        where: str, mapping: dict) -> list[Value]:
+    path = f"{owner_path}/{label(element)}"
     if qname(element) != "ssv:ParameterSet":
         reader.problem(element, path, f"expected ssv:ParameterSet, found {qname(element)}", where)
-        return
+        return []
     reader.attributes(element, path, ("version", "name"), where)
-    local_units = dict(units)
     parameters = None
     for child in element:
         cname = qname(child)
         if cname == "ssv:Parameters":
             parameters = child
         elif cname == "ssv:Units":
-            local_units.update(read_units(child, reader, path, where))
+            units.update({k: v for k, v in read_units(child, reader, path, where).items() if k not in units})
         elif cname == "ssv:Annotations":
             reader.annotations(child, path)
-        elif cname == "ssv:Enumerations" and len(child) == 0:
-            continue
+        elif cname == "ssv:Enumerations":
+            continue  # the items are the FMUs'
         else:
             reader.unsupported(child, path, "", where)
+    values = []
     for parameter in parameters if parameters is not None else []:
-        _read_parameter(parameter, reader, component, prefix, local_units, where, path)
+        value = _read_parameter(parameter, reader, prefix, where, path)
+        if value is not None:
+            values.append(_mapped(value, mapping, reader))
+    return values
 
 
-def _read_parameter(element, reader: ElementReader, component: Component, prefix: str,
-                    units: dict[str, UnitDef], where: str, set_path: str) -> None:
+_VALUE_TYPES = ("ssv:Real", "ssv:Integer", "ssv:Boolean", "ssv:String", "ssv:Enumeration")
+
+
+def _read_parameter(element, reader: ElementReader, prefix: str, where: str, set_path: str) -> Value | None:
     name = element.get("name") or ""
     path = f"{set_path}/Parameter[{name}]"
     if qname(element) != "ssv:Parameter":
         reader.unsupported(element, path, "expected ssv:Parameter", where)
-        return
+        return None
     reader.attributes(element, path, ("name",), where)
     values = [c for c in element if qname(c) not in ("ssv:Annotations", "ssc:Annotations")]
     if len(values) != 1:
         reader.problem(element, path, "a parameter needs exactly one value element", where)
-        return
+        return None
     value_element = values[0]
     vtype = qname(value_element)
-    if vtype not in ("ssv:Real", "ssv:Integer", "ssv:Boolean", "ssv:String"):
-        reader.problem(value_element, path, f"parameter '{name}': {vtype} values are not supported by cosim",
-                       where)
-        return
+    if vtype not in _VALUE_TYPES:
+        reader.problem(value_element, path, f"parameter '{name}': {vtype} values are not supported by cosim", where)
+        return None
     vtype = vtype[4:]
-    reader.attributes(value_element, path, ("value", "unit") if vtype == "Real" else ("value",), where)
+    allowed = {"Real": ("value", "unit"), "Enumeration": ("value", "name")}.get(vtype, ("value",))
+    reader.attributes(value_element, path, allowed, where)
     if prefix:
         if not name.startswith(prefix):
             reader.ignored.append(f"{path}: does not start with the binding's prefix '{prefix}'")
-            return
+            return None
         name = name[len(prefix):]
     raw = value_element.get("value")
     if raw is None:
         reader.problem(value_element, path, f"parameter '{name}' has no value", where)
-        return
-    info = component.info
-    variable = info.variables.get(name) if info is not None else None
-    if info is not None and variable is None:
-        hint = did_you_mean(name, list(info.variables))
-        reader.problem(element, path, f"parameter '{name}': the FMU {info.path.name} of component "
-                                      f"'{component.name}' has no variable '{name}'{hint}", where)
-        return
-    if variable is not None and vtype not in SSV_TYPES.get(variable.type, (variable.type,)):
-        reader.problem(value_element, path, f"parameter '{name}' has the wrong type: ssv:{vtype} value "
-                                            f"{raw!r} for the FMU's {variable.type} variable '{name}'", where)
-        return
+        return None
     try:
         if vtype == "Real":
             value: Any = xs_float(raw, infinite=True)
@@ -159,17 +229,114 @@ def _read_parameter(element, reader: ElementReader, component: Component, prefix
         elif vtype == "Boolean":
             value = xs_bool(raw)
         else:
-            value = raw
+            value = raw  # String; an Enumeration's item name
     except ValueError as exc:
         reader.problem(value_element, path, f"parameter '{name}': invalid ssv:{vtype} value {raw!r}: {exc}", where)
+        return None
+    return Value(name, vtype, value, value_element.get("unit"), value_element.sourceline, where, path, raw)
+
+
+def _mapped(value: Value, mapping: dict, reader: ElementReader) -> Value:
+    """The value after its mapping entry (renamed, transformed), or as it is."""
+    if value.name not in mapping:
+        return value
+    target, transform = mapping[value.name]
+    result = Value(target, value.type, value.value, value.unit, value.line, value.where, value.path, value.raw)
+    if transform is None:
+        return result
+    if transform.mapping:
+        table = dict(transform.mapping)
+        result.value = table.get(value.value, value.value)
+    elif value.type == "Real":
+        result.value = transform.factor * value.value + transform.offset
+    else:
+        reader.problems.append(Problem(value.where, value.line, value.path, f"a linear transformation of "
+                                                                            f"parameter '{value.name}' needs a Real value"))
+    return result
+
+
+def bind_to_component(value: Value, component: Component, reader: ElementReader, units: dict[str, UnitDef],
+                      enumerations: dict[str, list[str]]) -> None:
+    """Set ``value`` on the component's FMU variable, checked and converted."""
+    name, where = value.name, value.where
+    info = component.info
+    variable = info.variables.get(name) if info is not None else None
+    if info is not None and variable is None:
+        hint = did_you_mean(name, list(info.variables))
+        reader.problems.append(Problem(where, value.line, value.path, f"parameter '{name}': the FMU {info.path.name} "
+                                                                      f"of component '{component.name}' has no "
+                                                                      f"variable '{name}'{hint}"))
         return
-    unit = value_element.get("unit")
-    if vtype == "Real" and unit and variable is not None and variable.unit and not same_unit(unit, variable.unit, units):
-        source, target = units.get(unit), units.get(variable.unit)
+    if variable is not None and value.type not in SSV_TYPES.get(variable.type, (variable.type,)):
+        reader.problems.append(Problem(where, value.line, value.path, f"parameter '{name}' has the wrong type: "
+                                                                      f"ssv:{value.type} value {value.raw!r} for "
+                                                                      f"the FMU's {variable.type} variable '{name}'"))
+        return
+    result = value.value
+    if value.type == "Enumeration" and info is not None:
+        items = info.enumerations.get(variable.declared_type or "", {})
+        if result not in items:
+            reader.problems.append(Problem(where, value.line, value.path, f"parameter '{name}': '{result}' is not an "
+                                                                          f"item of {variable.declared_type} "
+                                                                          f"({', '.join(items)})"))
+            return
+        result = items[result]
+    if value.type == "Real" and value.unit and variable is not None and variable.unit \
+            and not same_unit(value.unit, variable.unit, units):
+        source, target = units.get(value.unit), units.get(variable.unit)
         scale = conversion(source, target) if source and target else None
         if scale is None:
-            reader.problem(value_element, path, f"parameter '{name}' is given in [{unit}] but the FMU variable "
-                                                f"is in [{variable.unit}], and cosim knows no conversion", where)
+            reader.problems.append(Problem(where, value.line, value.path, f"parameter '{name}' is given in "
+                                                                          f"[{value.unit}] but the FMU variable is "
+                                                                          f"in [{variable.unit}], and cosim knows no "
+                                                                          f"conversion"))
             return
-        value = scale[0] * value + scale[1]
-    component.parameters[name] = value
+        result = scale[0] * result + scale[1]
+    component.parameters[name] = result
+
+
+def apply_values(top, reader: ElementReader, units: dict[str, UnitDef], imported) -> None:
+    """The systems' parameter values, innermost systems first, so that an outer level wins."""
+    for node in _innermost_first(top):
+        for value in node.values:
+            _bind_in_system(value, node, node, reader, units, imported, top)
+
+
+def _innermost_first(node) -> list:
+    result = []
+    for sub in node.systems.values():
+        result.extend(_innermost_first(sub))
+    result.append(node)
+    return result
+
+
+def _bind_in_system(value: Value, node, origin, reader: ElementReader, units, imported, top) -> None:
+    head, dot, rest = value.name.partition(".")
+    if dot and head in node.components:
+        bound = Value(rest, value.type, value.value, value.unit, value.line, value.where, value.path, value.raw)
+        bind_to_component(bound, node.components[head], reader, units, reader.enumerations)
+        return
+    if dot and head in node.systems:
+        bound = Value(rest, value.type, value.value, value.unit, value.line, value.where, value.path, value.raw)
+        _bind_in_system(bound, node.systems[head], origin, reader, units, imported, top)
+        return
+    if value.name in node.connectors:
+        connector = node.connectors[value.name]
+        if node is top and connector.kind in ("input", "parameter"):
+            imported.inputs[value.name] = (connector, value.value)
+            return
+        reader.problems.append(Problem(value.where, value.line, value.path, f"parameter '{value.name}': a value for "
+                                                                            f"connector '{value.name}' of nested system "
+                                                                            f"'{node.name}' is not supported (bind the "
+                                                                            f"component variables it drives)"))
+        return
+    if dot and head == node.name and node is origin:
+        bound = Value(rest, value.type, value.value, value.unit, value.line, value.where, value.path, value.raw)
+        _bind_in_system(bound, node, None, reader, units, imported, top)
+        return
+    names = [*node.components, *node.systems, *node.connectors]
+    reader.problems.append(Problem(value.where, value.line, value.path, f"parameter '{value.name}' of system "
+                                                                        f"'{origin.name if origin else node.name}' "
+                                                                        f"names no element or connector"
+                                                                        f"{did_you_mean(head, names)} (its elements "
+                                                                        f"and connectors: {', '.join(names)})"))

@@ -18,8 +18,11 @@ from cosim.system.overrides import apply_overrides
 
 
 def is_ssp(path) -> bool:
-    """True for a path that names an SSP archive (by its suffix, as every SSP tool does)."""
-    return str(path).lower().endswith(".ssp")
+    """True for an SSP archive (by its suffix, as every SSP tool does), a bare ``.ssd`` or a folder
+    holding a SystemStructure.ssd: never read as YAML."""
+    from cosim.ssp.archive import is_ssp_input
+
+    return is_ssp_input(path)
 
 
 def load_system(path, overrides=None) -> System:

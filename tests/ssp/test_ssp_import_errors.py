@@ -51,7 +51,7 @@ def test_connection_to_an_unknown_component(paper1_ssp, tmp_path):
         find(root, "ssd", "Connection", startConnector="u", endElement="plant").set("endElement", "plnt")
 
     problem = _one(rewrite(paper1_ssp.path, tmp_path / "bad.ssp", edit), "endElement 'plnt'")
-    assert "is not a component of the system (did you mean 'plant'?)" in problem
+    assert "is not an element of the system (did you mean 'plant'?)" in problem
 
 
 def test_connector_that_the_fmu_does_not_have(paper1_ssp, tmp_path):
@@ -93,7 +93,9 @@ def _ssv(parameters: str) -> bytes:
     ('<ssv:Parameter name="mass"><ssv:Real value="1500"/></ssv:Parameter>',
      ("Parameter[mass]", "has no variable 'mass'")),
     ('<ssv:Parameter name="v0"><ssv:Enumeration value="a"/></ssv:Parameter>',
-     ("Parameter[v0]", "ssv:Enumeration values are not supported")),
+     ("Parameter[v0]", "wrong type: ssv:Enumeration value 'a' for the FMU's Real variable 'v0'")),
+    ('<ssv:Parameter name="v0"><ssv:Binary value="00"/></ssv:Parameter>',
+     ("Parameter[v0]", "ssv:Binary values are not supported")),
 ])
 def test_parameter_of_the_wrong_type_or_unknown(paper1_ssp, tmp_path, parameter, needles):
     bad = rewrite(paper1_ssp.path, tmp_path / "bad.ssp", replace={"resources/plant.ssv": _ssv(parameter)})
@@ -122,21 +124,22 @@ UNSUPPORTED = {
     "signal dictionaries": (
         _append(("ssd", "System"), f'<ssd:SignalDictionaries {SSD_NS}/>'),
         ("System[paper1_adaptive]", "ssd:SignalDictionaries is not supported by cosim: signal dictionaries")),
-    "nested system": (
-        _append(("ssd", "Elements"), f'<ssd:System {SSD_NS} name="inner"/>'),
-        ("Elements/ssd:System[inner]", "ssd:System is not supported by cosim: nested systems")),
-    "boolean mapping": (
+    "a nested system without a name": (
+        _append(("ssd", "Elements"), f'<ssd:System {SSD_NS}/>'),
+        ("ssd:System", "a nested system has no name")),
+    "a mapping on Real values": (
         _append(("ssd", "Connection", {"startConnector": "u"}),
-                f'<ssc:BooleanMappingTransformation {SSC_NS}/>'),
-        ("Connection[mpc.u -> plant.u]", "ssc:BooleanMappingTransformation is not supported")),
-    "parameter mapping": (
+                f'<ssc:BooleanMappingTransformation {SSC_NS}><ssc:MapEntry source="true" target="false"/>'
+                f'</ssc:BooleanMappingTransformation>'),
+        ("Connection[mpc.u -> plant.u]", "a value mapping connects Boolean, Integer or Enumeration variables")),
+    "a missing parameter mapping": (
         _append(("ssd", "ParameterBinding", {"source": "resources/plant.ssv"}),
                 f'<ssd:ParameterMapping {SSD_NS} source="resources/map.ssm"/>'),
-        ("Component[plant]/ParameterBinding", "ssd:ParameterMapping is not supported by cosim")),
-    "system connectors": (
+        ("Component[plant]/ParameterBinding", "parameter mapping 'resources/map.ssm' is missing")),
+    "a system output that nothing drives": (
         _append(("ssd", "System"), f'<ssd:Connectors {SSD_NS}><ssd:Connector name="vout" kind="output"/>'
                                    f'</ssd:Connectors>'),
-        ("System[paper1_adaptive]", "ssd:Connectors is not supported by cosim: connectors of the system")),
+        ("System[paper1_adaptive]", "output 'vout' of system 'paper1_adaptive' is driven by nothing")),
     "unknown element": (
         _append(("ssd", "Component", {"name": "plant"}), f'<ssd:Frobnicate {SSD_NS}/>'),
         ("Component[plant]", "ssd:Frobnicate is not supported by cosim")),
@@ -152,7 +155,9 @@ def test_unsupported_elements_are_named(paper1_ssp, tmp_path, case):
 
 @pytest.mark.parametrize("attribute, value, needles", [
     ("type", "application/x-ssp-package", ("Component[road]", "component type 'application/x-ssp-package'")),
-    ("implementation", "ModelExchange", ("Component[road]", "implementation 'ModelExchange' is not supported")),
+    ("implementation", "ModelExchange", ("Component[road]", "road.fmu has no Model Exchange interface")),
+    ("implementation", "ScheduledExecution", ("Component[road]", "implementation 'ScheduledExecution' is not an "
+                                                                 "SSP implementation")),
     ("frobnicate", "1", ("Component[road]", "attribute 'frobnicate' of ssd:Component is not supported")),
 ])
 def test_unsupported_component_attributes(paper1_ssp, tmp_path, attribute, value, needles):
