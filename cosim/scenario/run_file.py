@@ -205,7 +205,7 @@ def _participant(reader: DocumentReader, name: Any, node: Any, path: str, line: 
 
 
 def _connection(reader: DocumentReader, node: Any, path: str, line: int | None) -> ConnectionSpec | None:
-    node = reader.mapping(node, path, line, required=("from", "to"), optional=("scale", "offset", "convert"))
+    node = reader.mapping(node, path, line, required=("from", "to"), optional=("scale", "offset", "convert", "map"))
     if node is None:
         return None
     source = reader.string(node, "from", path)
@@ -225,8 +225,32 @@ def _connection(reader: DocumentReader, node: Any, path: str, line: int | None) 
             reader.add(join(path, key), node.line_of(key), f"must be a finite number, got {value}")
             value = default
         factors[key] = value
+    mapping = _value_map(reader, node, path, explicit or convert)
     return ConnectionSpec(path, source or "", target or "", factors["scale"], factors["offset"], convert,
-                          bool(explicit))
+                          bool(explicit), mapping)
+
+
+def _value_map(reader: DocumentReader, node: LineDict, path: str, other) -> tuple:
+    """``map: {1: 3, 3: 1}``: source values replaced by target values (Boolean, Integer and
+    Enumeration connections; values it does not list pass unchanged)."""
+    if "map" not in node:
+        return ()
+    value = node["map"]
+    where = join(path, "map")
+    if not isinstance(value, dict) or not value:
+        reader.add(where, node.line_of("map"), "expected a mapping of source values to target values")
+        return ()
+    if other:
+        reader.add(where, node.line_of("map"), "a value map cannot be combined with scale, offset or convert")
+        return ()
+    pairs = []
+    for key, target in value.items():
+        if not all(isinstance(v, (bool, int)) for v in (key, target)):
+            reader.add(where, node.line_of("map"), f"map values are booleans or integers (enumeration values), got "
+                                                   f"{describe(key)} -> {describe(target)}")
+            return ()
+        pairs.append((key, target))
+    return tuple(pairs)
 
 
 def _metrics(reader: DocumentReader, top: LineDict) -> dict[str, Any] | None:
