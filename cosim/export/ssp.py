@@ -99,6 +99,8 @@ def _fmi_value(fmi_type: str, value: Any) -> tuple[str, str]:
         return "Integer", str(int(value))
     if fmi_type == "Boolean":
         return "Boolean", "true" if value else "false"
+    if fmi_type == "Binary":
+        raise SSPExportError("a Binary parameter value has no SSP 1.0 form (ssv has no Binary values)")
     return "String", str(value)
 
 
@@ -109,12 +111,16 @@ def _connection_class():
     class _Connection(Connection):
         """pyssp_standard's Connection plus the linear transformation it does not write."""
 
-        def __init__(self, factor: float, offset: float, declared: bool = False, **kwargs):
+        def __init__(self, factor: float, offset: float, declared: bool = False, mapping=(), kind=None, **kwargs):
             super().__init__(**kwargs)
             self.factor, self.offset, self.declared = factor, offset, declared
+            self.mapping, self.kind = mapping, kind
 
         def as_element(self):
             element = super().as_element()
+            if self.mapping:
+                element.append(_mapping_element(self.kind, self.mapping))
+                return element
             transformed = self.factor != 1.0 or self.offset != 0.0
             if transformed or self.declared:
                 # The conversion was declared in the run file (scale/offset, even 1 and 0: "pass
@@ -129,8 +135,28 @@ def _connection_class():
     return _Connection
 
 
+def _mapping_element(kind: str, mapping) -> Any:
+    """An ssc:Boolean / Integer / EnumerationMappingTransformation of ``(source, target)`` pairs
+    (an enumeration's as item names)."""
+    from lxml import etree
+
+    element = etree.Element(f"{{{NS['ssc']}}}{kind}MappingTransformation")
+    for source, target in mapping:
+        text = [("true" if v else "false") if kind == "Boolean" else str(v) for v in (source, target)]
+        etree.SubElement(element, f"{{{NS['ssc']}}}MapEntry", source=text[0], target=text[1])
+    return element
+
+
 def _type_choice(variable):
-    from pyssp_standard.common_content_ssc import TypeBoolean, TypeInteger, TypeReal, TypeString
+    """The ssc type of a connector; None writes it untyped (a Binary: SSP 1.0 has no ssc:Binary,
+    and a reader takes the type from the FMU)."""
+    from pyssp_standard.common_content_ssc import (
+        TypeBoolean,
+        TypeEnumeration,
+        TypeInteger,
+        TypeReal,
+        TypeString,
+    )
 
     if variable.type == "Real":
         return TypeReal(variable.unit or None)
@@ -140,7 +166,25 @@ def _type_choice(variable):
         return TypeBoolean()
     if variable.type == "String":
         return TypeString()
+    if variable.type == "Enumeration":
+        return TypeEnumeration(variable.declared_type or "Enumeration")
     return None
+
+
+def _connector_class():
+    from pyssp_standard.ssd import Connector
+
+    class _Connector(Connector):
+        """pyssp_standard's Connector, which may also be written without a type."""
+
+        def as_element(self):
+            if self.type_ is not None:
+                return super().as_element()
+            from lxml import etree
+
+            return etree.Element(f"{{{NS['ssd']}}}Connector", name=self.name, kind=self.kind)
+
+    return _Connector
 
 
 def export_ssp(run_file: Path | str, out: Path | str,
@@ -171,7 +215,7 @@ def export_ssp(run_file: Path | str, out: Path | str,
 
 def _write_tree(system, root: Path, out: Path) -> ExportReport:
     from pyssp_standard.common_content_ssc import Annotation
-    from pyssp_standard.ssd import SSD, Component, Connector, DefaultExperiment, ParameterBinding
+    from pyssp_standard.ssd import SSD, Component, DefaultExperiment, ParameterBinding
     from pyssp_standard.ssd import System as SSDSystem
     from pyssp_standard.unit import BaseUnit, Unit
 
@@ -186,16 +230,29 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
     resources = root / "resources"
     resources.mkdir()
     report = ExportReport(out, {}, {})
-    ssd_system = SSDSystem(name=spec.name)
+    input_source = next((p.name for p in spec.participants if p.kind == "source" and p.path == "System"), None)
+    ssd_system = SSDSystem(name=input_source or spec.name)
+    inputs: dict[str, tuple[str, str | None]] = {}  # top-level input connectors of an imported SSP
+    input_values: list[tuple[str, str, str]] = []
     connector_names: dict[str, dict[str, str]] = {}  # participant -> {output: connector}
     units: set[str] = set()
     names = _ResourceNames()
     decimation = system.decimation
     step_hints: dict[str, float] = {}
+    enumerations: dict[str, dict[str, int]] = {}  # declared type -> items, for ssd:Enumerations
+    implementations: dict[str, str] = {}  # component -> ModelExchange
+    connector_class = _connector_class()
 
     for pspec in spec.participants:
         name = pspec.name
         participant = system.participants[name]
+        if name == input_source:  # the inputs of the system it came from: system connectors again
+            for signal in pspec.signals:
+                variable = participant.outputs[signal.name]
+                inputs[signal.name] = (variable.type, variable.unit or None)
+                input_values.append((signal.name, *_fmi_value(variable.type, signal.value)))
+            connector_names[name] = {n: n for n in participant.outputs}
+            continue
         parameters: list[tuple[str, str, str]] = []  # (name, ssv type, value)
         outputs = {n: n for n in participant.outputs}
         if isinstance(participant, FMUParticipant):
@@ -205,7 +262,9 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
                 source = names.allocate(fmu.name, ("fmu", fmu))
                 shutil.copy2(fmu, resources / source)
             variables = participant.info.variables
-            for key, value in pspec.parameters.items():
+            if participant.interface == "model-exchange":
+                implementations[name] = "ModelExchange"
+            for key, value in participant.start_values.items():  # enumeration item names as values
                 parameters.append((key, *_fmi_value(variables[key].type, value)))
         elif isinstance(participant, ControllerParticipant):
             registered = participant.registered_name
@@ -249,12 +308,15 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
         component.source = source
         for kind, group in (("input", participant.inputs), ("output", participant.outputs)):
             for vname, variable in group.items():
+                if variable.type == "Clock":
+                    raise SSPExportError(f"participant '{name}': variable '{vname}' is a Clock, which cosim "
+                                         f"does not export to SSP")
                 choice = _type_choice(variable)
-                if choice is None:
-                    raise SSPExportError(f"participant '{name}': variable '{vname}' has type {variable.type}, "
-                                         f"which cosim does not export to SSP")
+                if variable.type == "Enumeration" and isinstance(participant, FMUParticipant):
+                    items = participant.info.enumerations.get(variable.declared_type or "", {})
+                    enumerations.setdefault(variable.declared_type or "Enumeration", items)
                 connector = outputs.get(vname, vname) if kind == "output" else vname
-                component.connectors.append(Connector(name=connector, kind=kind, type_=choice))
+                component.connectors.append(connector_class(name=connector, kind=kind, type_=choice))
                 if variable.type == "Real" and variable.unit:
                     units.add(variable.unit)
         if parameters:
@@ -269,8 +331,12 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
     for c in system.connections:
         start = connector_names[c.source.participant].get(c.source.variable, c.source.variable)
         declared = c.explicit or c.convert is not None
+        if c.convert in ("real", "integer", "boolean"):
+            raise SSPExportError(f"connection {c.source} -> {c.target}: 'convert: {c.convert}' (a change of type) has "
+                                 f"no SSP form; connect variables of one type")
+        kind, mapping = _mapping_of(system, c)
         ssd_system.connections.append(connection_class(
-            c.scale, c.offset, declared, start_element=c.source.participant, start_connector=start,
+            c.scale, c.offset, declared, mapping, kind, start_element=c.source.participant, start_connector=start,
             end_element=c.target.participant, end_connector=c.target.variable))
 
     ssd_path = root / "SystemStructure.ssd"
@@ -298,11 +364,37 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
                                        f"on the connectors but not defined in ssd:Units")
                 continue
             ssd.units.add_unit(Unit(unit, BaseUnit(definition.attributes())))
-    _post_process(ssd_path, step_hints)
+    values_file = None
+    if input_values:
+        values_file = f"resources/{names.allocate('system.ssv')}"
+        _write_ssv(root / values_file, input_values)
+        schema.validate(root / values_file, "ssv")
+    _post_process(ssd_path, step_hints, enumerations, implementations)
+    if inputs or system.aliases or any("." in p.name for p in spec.participants):
+        _nest(ssd_path, inputs, system.aliases, input_source, values_file)
     schema.validate(ssd_path, "ssd")
     for warning in report.warnings:
         log.warning("%s", warning)
     return report
+
+
+def _nest(path: Path, inputs, aliases, input_source, values_file: str | None) -> None:
+    """Nested systems and the top-level system's connectors (:mod:`cosim.export.ssp_hierarchy`)."""
+    from lxml import etree
+
+    from cosim.export.ssp_hierarchy import nest
+    from cosim.ssp.xml import parse, tag
+
+    tree = parse(path)
+    root = tree.getroot()
+    nest(root, inputs, aliases, input_source)
+    if values_file is not None:
+        top = root.find(tag("ssd", "System"))
+        bindings = etree.Element(tag("ssd", "ParameterBindings"))
+        etree.SubElement(bindings, tag("ssd", "ParameterBinding"), source=values_file)
+        connectors = top.find(tag("ssd", "Connectors"))
+        connectors.addnext(bindings)
+    tree.write(str(path), xml_declaration=True, encoding="utf-8", pretty_print=True)
 
 
 def _element(prefix: str, local: str, **attrib):
@@ -327,7 +419,29 @@ def _write_ssv(path: Path, parameters: list[tuple[str, str, str]]) -> None:
                 del attributes[key]
 
 
-def _post_process(path: Path, hints: dict[str, float]) -> None:
+def _mapping_of(system, c) -> tuple[str | None, tuple]:
+    """(kind, pairs) of a connection's value map; an enumeration's values as item names."""
+    if not c.mapping:
+        return None, ()
+    variable = system.participants[c.source.participant].outputs[c.source.variable]
+    if variable.type != "Enumeration":
+        return variable.type, tuple(c.mapping)
+    def names_of(participant, name, output):
+        p = system.participants[participant]
+        v = (p.outputs if output else p.inputs)[name]
+        items = getattr(p, "info", None).enumerations.get(v.declared_type or "", {}) if hasattr(p, "info") else {}
+        return {value: item for item, value in items.items()}
+    source = names_of(c.source.participant, c.source.variable, True)
+    target = names_of(c.target.participant, c.target.variable, False)
+    try:
+        return "Enumeration", tuple((source[a], target[b]) for a, b in c.mapping)
+    except KeyError as exc:
+        raise SSPExportError(f"connection {c.source} -> {c.target}: map value {exc} is no item of the "
+                             f"enumeration") from None
+
+
+def _post_process(path: Path, hints: dict[str, float], enumerations: dict[str, dict[str, int]] | None = None,
+                  implementations: dict[str, str] | None = None) -> None:
     """Fix what pyssp_standard 0.9 writes out of the schema's order (``ssd:Units`` after
     ``ssd:DefaultExperiment``) and add libcosim's ``osp:StepSizeHint`` annotations (its Component
     writes no annotations)."""
@@ -337,12 +451,21 @@ def _post_process(path: Path, hints: dict[str, float]) -> None:
 
     tree = parse(path)
     root = tree.getroot()
+    if enumerations:
+        element = etree.Element(tag("ssd", "Enumerations"))
+        for name, items in sorted(enumerations.items()):
+            enumeration = etree.SubElement(element, tag("ssc", "Enumeration"), name=name)
+            for item, value in items.items():
+                etree.SubElement(enumeration, tag("ssc", "Item"), name=item, value=str(value))
+        root.find(tag("ssd", "System")).addnext(element)
     experiment = root.find(tag("ssd", "DefaultExperiment"))
     for name in ("Enumerations", "Units"):
         element = root.find(tag("ssd", name))
         if element is not None and experiment is not None:
             experiment.addprevious(element)
     for component in tree.getroot().iter(tag("ssd", "Component")):
+        if component.get("name") in (implementations or {}):
+            component.set("implementation", implementations[component.get("name")])
         if component.get("name") in hints:
             annotations = etree.SubElement(component, tag("ssd", "Annotations"))
             annotation = etree.SubElement(annotations, tag("ssc", "Annotation"), type="com.opensimulationplatform")

@@ -134,3 +134,48 @@ def test_libcosim_s_fixed_step_algorithm_runs_as_jacobi(zoo_fmus, tmp_path):
     spec = load_ssp_run(folder)
     assert spec.algorithm == "jacobi"
     assert run_system(build_system(spec)).ok
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_nested_system_exports_and_imports_back_identically(zoo_fmus, tmp_path, algorithm):
+    from cosim.export.ssp import export_ssp
+
+    source = write_nested(tmp_path / "n" / "sys", zoo_fmus)
+    first = export_ssp(source, tmp_path / "again.ssp").path
+    second = export_ssp(first, tmp_path / "again2.ssp").path
+    original = run_system(load_run_system(source, algorithm=algorithm))
+    again = run_system(load_run_system(first, algorithm=algorithm))
+    assert original.ok and again.ok
+    assert list(again.frame.columns) == list(original.frame.columns)
+    assert again.frame.equals(original.frame)  # every participant name, type and value
+    import zipfile
+
+    def ssd(path):
+        with zipfile.ZipFile(path) as archive:
+            return re.sub(r'generationDateAndTime="[^"]*"', "", archive.read("SystemStructure.ssd").decode())
+
+    assert ssd(first) == ssd(second)  # the export of an export is the same archive
+    assert "<ssd:System name=\"inner\">" in ssd(first) and 'implementation="ModelExchange"' in ssd(first)
+
+
+def test_fmus_with_enumeration_string_and_boolean_variables_export_with_their_maps(zoo_fmus, tmp_path):
+    from cosim.export.ssp import export_ssp
+
+    run_file = tmp_path / "types.yaml"
+    run_file.write_text(f"""\
+time: {{start: 0, stop: 1, step: 0.1}}
+participants:
+  src: {{fmu: "{zoo_fmus['ZooTypes']}", parameters: {{prefix: "n=", mode0: Fast}}}}
+  e: {{fmu: "{zoo_fmus['ZooTypes']}"}}
+connections:
+  - {{from: src.flag, to: e.bool_in, map: {{true: false, false: true}}}}
+  - {{from: src.mode, to: e.enum_in, map: {{1: 3, 3: 1}}}}
+  - {{from: src.label, to: e.string_in}}
+  - {{from: src.steps, to: e.int_in}}
+""")
+    archive = export_ssp(run_file, tmp_path / "types.ssp").path
+    yaml_run = run_system(load_run_system(run_file))
+    ssp_run = run_system(load_run_system(archive))
+    assert yaml_run.ok and ssp_run.ok
+    assert ssp_run.frame.equals(yaml_run.frame)
+    assert (ssp_run.frame["e.string_out"].iloc[-1], ssp_run.frame["src.mode"].iloc[0]) == ("n=9", 3)
