@@ -14,6 +14,12 @@ FMUs) and the ratio to the plain fmpy loop.
 * libcosim: ``libcosimpy`` ``CosimExecution.step(n)`` with the two FMUs connected;
 * Ecos: ``ecospy`` ``EcosSimulation.step(n)``.
 
+A second table steps an algebraic loop: two ZooFeedthrough FMUs (zoo, FMI 2.0) connected
+``a.y1 -> b.u1`` and ``b.y1 -> a.u1`` (y1 = k u1 + c, direct feedthrough) under Gauss-Seidel
+with ``loops: delay`` (one connection carries the previous value) and ``loops: iterate``
+(fixed-point iteration from saved FMU states, tolerance 1e-10), same steps: microseconds per step
+and the mean number of iterations per step.
+
 Run: ``python bench/orchestrator_overhead.py [--steps 10000] [--repeat 5]``
 """
 
@@ -74,9 +80,22 @@ def plain_fmpy(stepper, bicycle, steps):
     return elapsed
 
 
+def _time_steps(algorithm, steps, observers=()):
+    """Seconds for ``steps`` macro steps of ``algorithm`` (initialisation and termination untimed)."""
+    from cosim.master.execution import Execution
+
+    execution = Execution(algorithm, 0.0, steps * H, list(observers))
+    execution.initialize()
+    start = time.perf_counter()
+    for _ in range(steps):
+        execution.step()
+    elapsed = time.perf_counter() - start
+    algorithm.terminate()
+    return elapsed
+
+
 def cosim_run(stepper, bicycle, steps, record=True):
     from cosim.master.algorithm import FixedStepAlgorithm
-    from cosim.master.execution import Execution
     from cosim.observers import Recorder
     from cosim.scenario import parse_run_text
     from cosim.system import build_system
@@ -96,14 +115,31 @@ def cosim_run(stepper, bicycle, steps, record=True):
     recorded = {"actuator": ["delta"], "plant": ["y", "psi"]}
     algorithm = FixedStepAlgorithm(system.participants, system.connections, H, system.decimation, recorded)
     observers = [Recorder(algorithm, system.recorded, chunk_rows=1000)] if record else []
-    execution = Execution(algorithm, 0.0, steps * H, observers)
-    execution.initialize()
-    start = time.perf_counter()
-    for _ in range(steps):
-        execution.step()
-    elapsed = time.perf_counter() - start
-    algorithm.terminate()
-    return elapsed
+    return _time_steps(algorithm, steps, observers)
+
+
+def loop_run(policy: str, steps: int) -> tuple[float, float]:
+    """(seconds for the stepping loop, mean iterations per step) of the algebraic-loop pair."""
+    from cosim.fmubuild import build_all
+    from cosim.scenario import parse_run_text
+    from cosim.system import build_system
+
+    fmu = next(r.path for r in build_all() if r.path.stem == "ZooFeedthrough")
+    text = textwrap.dedent(f"""\
+        time: {{stop: {steps * H}, step: {H}}}
+        loops: {policy}
+        participants:
+          a: {{fmu: "{fmu}", parameters: {{k: 0.5, c: 1.0}}}}
+          b: {{fmu: "{fmu}", parameters: {{k: -0.4, c: 2.0}}}}
+        connections:
+          - {{from: a.y1, to: b.u1}}
+          - {{from: b.y1, to: a.u1}}
+        """)
+    system = build_system(parse_run_text(text, "loop.yaml"))
+    algorithm = system.algorithm()
+    elapsed = _time_steps(algorithm, steps)
+    stats = algorithm.loop_iterations
+    return elapsed, (stats["iterations"] / stats["steps"] if stats["steps"] else 1.0)
 
 
 def libcosim_run(stepper, bicycle, steps):
@@ -155,6 +191,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
+    import logging
+
+    logging.getLogger("cosim").setLevel(logging.ERROR)  # the loop policies' warnings, once per run
     stepper, bicycle = fmus()
     runners = [
         ("plain fmpy loop", lambda: plain_fmpy(stepper, bicycle, args.steps)),
@@ -181,6 +220,15 @@ def main() -> None:
             continue
         per_step = elapsed / args.steps * 1e6
         print(f"| {name} | {per_step:.2f} | {per_step / 2:.2f} | {elapsed / base:.2f} |")
+    print(f"\nAlgebraic loop of two ZooFeedthrough FMUs (FMI 2.0 CS), {args.steps} steps of {H} s, "
+          f"best of {args.repeat}\n")
+    print("| loops | us / step | iterations / step | ratio to delay |")
+    print("|---|---:|---:|---:|")
+    loops = {policy: min((loop_run(policy, args.steps) for _ in range(args.repeat)), key=lambda r: r[0])
+             for policy in ("delay", "iterate")}
+    for policy, (elapsed, iterations) in loops.items():
+        print(f"| {policy} | {elapsed / args.steps * 1e6:.2f} | {iterations:.2f} | "
+              f"{elapsed / loops['delay'][0]:.2f} |")
 
 
 if __name__ == "__main__":

@@ -17,8 +17,9 @@ Orderings
     from the FMU's ModelStructure, and every output of a controller) carries the value its source
     has just computed in this macro step, so its source steps first; every other connection
     carries the value at ``t_k``. The order is a topological sort of the feedthrough
-    connections; a cycle among them is an algebraic loop and is rejected with the cycle named.
-    A controller in a loop with a plant thus applies ``u_k = f(y(t_k))`` on ``[t_k, t_k+1)``.
+    connections; a cycle of dependencies per variable is an algebraic loop, refused, delayed or
+    iterated as the loop policy says (:mod:`cosim.master.loops`). A controller in a loop with a
+    plant thus applies ``u_k = f(y(t_k))`` on ``[t_k, t_k+1)``.
 
 Initialisation (after every participant's ``setup``, i.e. in initialisation mode) propagates
 values along all connections, in order, as many rounds as there are participants, so start
