@@ -14,6 +14,7 @@ from typing import Protocol
 
 from cosim.errors import StepSizeError
 from cosim.master.algorithm import FixedStepAlgorithm
+from cosim.master.shield import shielded
 from cosim.master.time import TimeResolutionError, to_seconds, to_ticks
 
 
@@ -92,9 +93,10 @@ class Execution:
         request = self.termination
         if request is not None and request.time < t_next - 1e-9 * max(1.0, abs(t_next)):
             return  # a participant stopped inside this step: the step is not complete, nothing to record
-        self.step_count = k + 1
-        for observer in self.observers:
-            observer.step_complete(k + 1, t_next)
+        with shielded():  # counted and recorded together, or neither
+            self.step_count = k + 1
+            for observer in self.observers:
+                observer.step_complete(k + 1, t_next)
 
     @property
     def termination(self):

@@ -17,6 +17,7 @@ import numpy as np
 
 from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master.connections import split_signal
+from cosim.master.shield import shielded
 from cosim.master.values import FMI_TYPES
 from cosim.observers.sinks import ResultSink
 
@@ -108,16 +109,17 @@ class Recorder:
     def _flush(self) -> None:
         if self._fill == 0:
             return
-        block = Block(self._chunk[: self._fill].copy(), self._value_chunk, self.layout)
-        self._value_chunk = [[] for _ in self._value_chunk]
-        self._chunks.append(block)
-        self._fill = 0
         first = None
-        for sink in self.sinks:  # every sink gets the chunk, even if another one fails
-            try:
-                sink.write(block)
-            except Exception as exc:
-                first = first or exc
+        with shielded():  # an interrupt waits until every sink has the chunk
+            block = Block(self._chunk[: self._fill].copy(), self._value_chunk, self.layout)
+            self._value_chunk = [[] for _ in self._value_chunk]
+            self._chunks.append(block)
+            self._fill = 0
+            for sink in self.sinks:  # every sink gets the chunk, even if another one fails
+                try:
+                    sink.write(block)
+                except Exception as exc:
+                    first = first or exc
         if first is not None:
             raise first
 

@@ -35,6 +35,7 @@ import time
 from collections.abc import Callable
 
 from cosim.errors import RunInterrupted, RunTimeout
+from cosim.master import shield
 from cosim.master.calls import call_in_progress
 
 _HANDLED_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
@@ -48,7 +49,15 @@ def _raise_in_thread(thread_id: int, exception: type[BaseException] | None) -> N
 
 def _interrupted(signum: int, frame) -> None:
     name = signal.Signals(signum).name
-    raise RunInterrupted(name, 128 + signum)
+    error = RunInterrupted(name, 128 + signum)
+    if not shield.hold(error):  # inside a shielded section it is raised when the section ends
+        raise error
+
+
+def _keyboard_interrupt(signum: int, frame) -> None:
+    """SIGINT as Python's default handler, but held inside a shielded section."""
+    if not shield.hold(KeyboardInterrupt()):
+        raise KeyboardInterrupt
 
 
 class InterruptOnSignals:
@@ -133,6 +142,8 @@ class RunGuard:
         self._wakeup = (reader, writer)
         for signum in _HANDLED_SIGNALS:
             self._previous_handlers[signum] = signal.signal(signum, _interrupted)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._previous_handlers[signal.SIGINT] = signal.signal(signal.SIGINT, _keyboard_interrupt)
 
     def _restore_signals(self) -> None:
         for signum, handler in self._previous_handlers.items():
@@ -178,7 +189,7 @@ class RunGuard:
             key = (in_progress, step)
             if key != call_key:
                 call_key, call_since = key, now
-            if self.fired is None:
+            if self.fired is None and not shield.active():  # never cut a chunk of results in half
                 if self.run_timeout and now - self._started > self.run_timeout:
                     self._fire(RunTimeout("run", self.run_timeout, *(in_progress or (None, None)), t))
                     deadline_at = now + self.grace

@@ -1,0 +1,65 @@
+"""Sections an interrupt must not cut in half, such as one chunk of results reaching every sink.
+
+A signal handler or a timeout raises its exception wherever the main thread happens to be; inside
+:func:`shielded` it is held instead and raised when the outermost section ends, so that a chunk
+is either in every results file (CSV and Parquet) or in none. Sections are short (one chunk
+written); the run guard's hard stop still ends a process whose section never ends.
+
+The run guard (:mod:`cosim.runtime.guard`) calls :func:`hold` from its signal handlers and does not
+fire a timeout while :func:`active` is true; code that is not under a guard is unaffected.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+_main = [threading.main_thread().ident]  # the thread signals reach (again after a fork)
+os.register_at_fork(after_in_child=lambda: _main.__setitem__(0, threading.main_thread().ident))
+_depth = 0
+_held: list[BaseException] = []
+
+
+class _Section:
+    """The context manager :func:`shielded` returns (a class, not a generator: it is entered
+    once per macro step, so it must cost well under a microsecond)."""
+
+    __slots__ = ()
+
+    def __enter__(self) -> None:
+        global _depth
+        if threading.get_ident() == _main[0]:  # signals reach the main thread only
+            _depth += 1
+
+    def __exit__(self, *exc_info) -> None:
+        global _depth
+        if threading.get_ident() != _main[0]:
+            return
+        _depth -= 1
+        if _depth == 0 and _held:
+            first = _held[0]
+            _held.clear()
+            if exc_info[1] is None:
+                raise first
+
+
+_SECTION = _Section()
+
+
+def shielded() -> _Section:
+    """Hold interrupts raised through :func:`hold` until the block ends (main thread only); an
+    exception raised inside the block goes on, and the held interrupt is dropped with it."""
+    return _SECTION
+
+
+def hold(error: BaseException) -> bool:
+    """Keep ``error`` for the end of the current section; False when no section is open."""
+    if _depth == 0 or threading.get_ident() != _main[0]:
+        return False
+    _held.append(error)
+    return True
+
+
+def active() -> bool:
+    """True while the main thread is inside a shielded section."""
+    return _depth > 0
