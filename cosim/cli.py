@@ -124,7 +124,7 @@ def _cmd_crosscheck(args: argparse.Namespace) -> int:
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from cosim.export.ssp import export_ssp
 
-    report = export_ssp(args.file, args.out, _overrides(args.set))
+    report = export_ssp(args.file, args.out, _overrides(args.set), flat=args.flat)  # warnings are logged
     print(f"{report.path}: {len(report.components)} components "
           f"({', '.join(f'{k} <- {v}' for k, v in report.components.items())})")
     renamed = {k: v for k, v in report.signal_map.items() if k != v}
@@ -361,6 +361,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", help="run file (YAML)")
     p.add_argument("out", help="the .ssp file to write")
     p.add_argument("--set", action="append", metavar="P.NAME=VALUE", default=[], help="as for 'run'")
+    p.add_argument("--flat", action="store_true",
+                   help="one flat system with Real/Integer/Boolean/String connectors, as libcosim and Ecos read "
+                        "it (nested systems become components named a_b_c; Enumeration/Binary connections refused)")
     p.set_defaults(func=_cmd_export_ssp)
 
     p = sub.add_parser(

@@ -188,8 +188,16 @@ def _connector_class():
 
 
 def export_ssp(run_file: Path | str, out: Path | str,
-               overrides: Mapping[str, Mapping[str, Any]] | None = None) -> ExportReport:
-    """Write the run file ``run_file`` (with ``overrides``) as the SSP archive ``out``."""
+               overrides: Mapping[str, Mapping[str, Any]] | None = None, flat: bool = False) -> ExportReport:
+    """Write the run file ``run_file`` (with ``overrides``) as the SSP archive ``out``.
+
+    ``flat`` writes what libcosim and Ecos read (both read one system of components and only
+    Real, Integer, Boolean and String connectors; libcosim aborts the process on an Enumeration
+    connector): hierarchical participants as components named with ``_`` for ``.``
+    (``mid.inner.b`` -> ``mid_inner_b``), a system's inputs as a table FMU component, its outputs
+    (aliases) left out with a warning, unconnected Enumeration / Binary connectors left out and a
+    connected one refused by name. Without ``flat`` the SSD keeps nested systems and every type.
+    """
     try:
         import pyssp_standard  # noqa: F401
     except ImportError as exc:
@@ -202,7 +210,7 @@ def export_ssp(run_file: Path | str, out: Path | str,
         raise SSPExportError(f"the output file must end in .ssp, got {out}")
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-export-") as tmp:
         root = Path(tmp)
-        report = _write_tree(system, root, out)
+        report = _write_tree(system, root, out, flat)
         out.parent.mkdir(parents=True, exist_ok=True)
         partial = out.with_name(out.name + ".part")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
@@ -213,7 +221,30 @@ def export_ssp(run_file: Path | str, out: Path | str,
     return report
 
 
-def _write_tree(system, root: Path, out: Path) -> ExportReport:
+def _flat_names(spec) -> dict[str, str]:
+    """participant -> component name of a flat export (``.`` -> ``_``), refusing a clash."""
+    names: dict[str, str] = {}
+    for pspec in spec.participants:
+        flat = pspec.name.replace(".", "_")
+        clash = next((other for other, taken in names.items() if taken == flat), None)
+        if clash is not None:
+            raise SSPExportError(f"--flat: participants '{clash}' and '{pspec.name}' would both be component "
+                                 f"'{flat}'; rename one or export without --flat")
+        names[pspec.name] = flat
+    return names
+
+
+def _flat_refusals(system) -> None:
+    """A flat export (libcosim, Ecos) cannot carry an Enumeration or Binary connection."""
+    for c in system.connections:
+        variable = system.participants[c.source.participant].outputs.get(c.source.variable)
+        if variable is not None and variable.type in ("Enumeration", "Binary"):
+            raise SSPExportError(f"--flat: connection {c.source} -> {c.target} is of type {variable.type}, "
+                                 f"which libcosim and Ecos do not read (libcosim aborts on an Enumeration "
+                                 f"connector); export without --flat for other importers")
+
+
+def _write_tree(system, root: Path, out: Path, flat: bool = False) -> ExportReport:
     from pyssp_standard.common_content_ssc import Annotation
     from pyssp_standard.ssd import SSD, Component, DefaultExperiment, ParameterBinding
     from pyssp_standard.ssd import System as SSDSystem
@@ -231,6 +262,17 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
     resources.mkdir()
     report = ExportReport(out, {}, {})
     input_source = next((p.name for p in spec.participants if p.kind == "source" and p.path == "System"), None)
+    element_of = {p.name: p.name for p in spec.participants}
+    if flat:
+        _flat_refusals(system)
+        element_of = _flat_names(spec)
+        if input_source is not None:
+            report.warnings.append(f"--flat: the system's inputs are the table FMU component "
+                                   f"'{element_of[input_source]}'")
+        if system.aliases:
+            report.warnings.append(f"--flat: the system's outputs ({', '.join(sorted(system.aliases))}) are not "
+                                   f"written; their signals are recorded under the components' names")
+        input_source = None
     ssd_system = SSDSystem(name=input_source or spec.name)
     inputs: dict[str, tuple[str, str | None]] = {}  # top-level input connectors of an imported SSP
     input_values: list[tuple[str, str, str]] = []
@@ -245,6 +287,7 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
 
     for pspec in spec.participants:
         name = pspec.name
+        element = element_of[name]
         participant = system.participants[name]
         if name == input_source:  # the inputs of the system it came from: system connectors again
             for signal in pspec.signals:
@@ -263,7 +306,7 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
                 shutil.copy2(fmu, resources / source)
             variables = participant.info.variables
             if participant.interface == "model-exchange":
-                implementations[name] = "ModelExchange"
+                implementations[element] = "ModelExchange"
             for key, value in participant.start_values.items():  # enumeration item names as values
                 parameters.append((key, *_fmi_value(variables[key].type, value)))
         elif isinstance(participant, ControllerParticipant):
@@ -281,7 +324,7 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
                 p = configured_by_name[key]
                 parameters.append((by_name[key].fmi_name, *_fmi_value(p.fmi_type, p.start)))
         elif isinstance(participant, SourceParticipant):
-            source = names.allocate(f"{name}.fmu", ("source", name))
+            source = names.allocate(f"{element}.fmu", ("source", name))
             # A decimated source (step: n T_s) holds its values for n T_s in cosim: the table
             # FMU holds them on the same grid, so it is right in every importer (and the step
             # hint below makes cosim and libcosim step it at n T_s too).
@@ -291,19 +334,19 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
             raise SSPExportError(f"participant '{name}' ({type(participant).__name__}) cannot be exported to SSP")
         if decimation.get(name, 1) != 1 and not isinstance(participant, ControllerParticipant):
             # (a controller FMU samples at its own sample_period, whatever step it is given)
-            step_hints[name] = decimation[name] * spec.time.step
+            step_hints[element] = decimation[name] * spec.time.step
             if isinstance(participant, FMUParticipant):
                 report.warnings.append(
                     f"participant '{name}' steps every {decimation[name]} communication steps; the SSD "
                     f"carries that as an osp:StepSizeHint (libcosim), other importers step it at T_s")
         source = f"resources/{source}"
-        report.components[name] = source
+        report.components[element] = source
         connector_names[name] = outputs
         for output, connector in outputs.items():
-            report.signal_map[f"{name}.{output}"] = f"{name}.{connector}"
+            report.signal_map[f"{name}.{output}"] = f"{element}.{connector}"
 
         component = Component()
-        component.name = name
+        component.name = element
         component.component_type = FMU_TYPE
         component.source = source
         for kind, group in (("input", participant.inputs), ("output", participant.outputs)):
@@ -311,6 +354,8 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
                 if variable.type == "Clock":
                     raise SSPExportError(f"participant '{name}': variable '{vname}' is a Clock, which cosim "
                                          f"does not export to SSP")
+                if flat and variable.type in ("Enumeration", "Binary"):
+                    continue  # unconnected (a connected one was refused): libcosim cannot read it
                 choice = _type_choice(variable)
                 if variable.type == "Enumeration" and isinstance(participant, FMUParticipant):
                     items = participant.info.enumerations.get(variable.declared_type or "", {})
@@ -320,11 +365,11 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
                 if variable.type == "Real" and variable.unit:
                     units.add(variable.unit)
         if parameters:
-            ssv = f"resources/{names.allocate(f'{name}.ssv')}"
+            ssv = f"resources/{names.allocate(f'{element}.ssv')}"
             _write_ssv(root / ssv, parameters)
             schema.validate(root / ssv, "ssv")
             component.parameter_bindings = [ParameterBinding(source=ssv)]
-            report.parameter_sets[name] = ssv
+            report.parameter_sets[element] = ssv
         ssd_system.elements.append(component)
 
     connection_class = _connection_class()
@@ -335,9 +380,12 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
             raise SSPExportError(f"connection {c.source} -> {c.target}: 'convert: {c.convert}' (a change of type) has "
                                  f"no SSP form; connect variables of one type")
         kind, mapping = _mapping_of(system, c)
+        if flat and mapping:
+            report.warnings.append(f"--flat: connection {c.source} -> {c.target} carries a {kind} mapping "
+                                   f"transformation, which libcosim ignores (it reads LinearTransformation only)")
         ssd_system.connections.append(connection_class(
-            c.scale, c.offset, declared, mapping, kind, start_element=c.source.participant, start_connector=start,
-            end_element=c.target.participant, end_connector=c.target.variable))
+            c.scale, c.offset, declared, mapping, kind, start_element=element_of[c.source.participant],
+            start_connector=start, end_element=element_of[c.target.participant], end_connector=c.target.variable))
 
     ssd_path = root / "SystemStructure.ssd"
     with SSD(ssd_path, mode="w") as ssd:
@@ -370,7 +418,7 @@ def _write_tree(system, root: Path, out: Path) -> ExportReport:
         _write_ssv(root / values_file, input_values)
         schema.validate(root / values_file, "ssv")
     _post_process(ssd_path, step_hints, enumerations, implementations)
-    if inputs or system.aliases or any("." in p.name for p in spec.participants):
+    if not flat and (inputs or system.aliases or any("." in p.name for p in spec.participants)):
         _nest(ssd_path, inputs, system.aliases, input_source, values_file)
     schema.validate(ssd_path, "ssd")
     for warning in report.warnings:

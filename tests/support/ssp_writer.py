@@ -217,3 +217,78 @@ connections:
 
 
 FLAT_NAMES = {"src": "src", "a": "mid.a", "b": "mid.inner.b", "e": "mid.inner.e", "ball": "mid.inner.ball"}
+
+
+def _inline_binding(set_name: str, reals: dict[str, float]) -> str:
+    """An ``ssd:ParameterBindings`` with one inline ``ssv:ParameterSet`` of Real values."""
+    parameters = "".join(f'<ssv:Parameter name="{n}"><ssv:Real value="{v}"/></ssv:Parameter>' for n, v in reals.items())
+    return (f'<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>'
+            f'<ssv:ParameterSet version="1.0" name="{set_name}"><ssv:Parameters>{parameters}</ssv:Parameters>'
+            f'</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>')
+
+
+def real_nested_ssd(fmus: dict[str, str]) -> str:
+    """A three-level system of Real connectors only (what libcosim and Ecos can run once exported
+    flat): ``top`` with input ``k_in`` (bound to 1.25) and output ``y_out``, a bouncing ball ``ball``
+    (Co-Simulation) and system ``mid`` (inputs ``u``, ``h``; output ``y``; binds ``a.k = 0.75``)
+    holding ``a`` and system ``inner`` (inputs ``x``, ``x2``; output ``z``) holding ``b``.
+    ``k_in -> mid.u`` is scaled 2 x + 0.5; ``ball.h -> mid.h -> a.u2`` by 1.5 (m to 1); ``mid.u -> a.u1`` and
+    ``-> inner.x -> b.u1``; ``a.y2 -> inner.x2 -> b.u2``; ``b.y1 -> inner.z -> mid.y -> y_out``."""
+    inner = f"""
+      <ssd:System name="inner">
+        <ssd:Connectors>{_connector("x", "input")}{_connector("x2", "input")}{_connector("z", "output")}</ssd:Connectors>
+        <ssd:Elements>
+          <ssd:Component name="b" type="{FMU}" source="{fmus['feedthrough']}">
+            <ssd:Connectors>{_connector("u1", "input")}{_connector("u2", "input")}{_connector("y1", "output")}
+              {_connector("z", "output")}</ssd:Connectors>
+            {_inline_binding("b", {"k": 0.25, "c": 1.0})}
+          </ssd:Component>
+        </ssd:Elements>
+        <ssd:Connections>{_connection(("", "x"), ("b", "u1"))}{_connection(("", "x2"), ("b", "u2"))}
+          {_connection(("b", "y1"), ("", "z"))}</ssd:Connections>
+      </ssd:System>"""
+    mid = f"""
+    <ssd:System name="mid">
+      <ssd:Connectors>{_connector("u", "input")}{_connector("h", "input")}{_connector("y", "output")}</ssd:Connectors>
+      {_inline_binding("mid", {"a.k": 0.75})}
+      <ssd:Elements>
+        <ssd:Component name="a" type="{FMU}" source="{fmus['feedthrough']}">
+          <ssd:Connectors>{_connector("u1", "input")}{_connector("u2", "input")}{_connector("y1", "output")}
+            {_connector("y2", "output")}</ssd:Connectors>
+        </ssd:Component>{inner}
+      </ssd:Elements>
+      <ssd:Connections>
+        {_connection(("", "u"), ("a", "u1"))}{_connection(("", "u"), ("inner", "x"))}{_connection(("", "h"), ("a", "u2"))}
+        {_connection(("a", "y2"), ("inner", "x2"))}{_connection(("inner", "z"), ("", "y"))}
+      </ssd:Connections>
+    </ssd:System>"""
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription {NS} version="1.0" name="real_nested">
+  <ssd:System name="top">
+    <ssd:Connectors>{_connector("k_in", "input")}{_connector("y_out", "output")}</ssd:Connectors>
+    {_inline_binding("top", {"k_in": 1.25})}
+    <ssd:Elements>
+      <ssd:Component name="ball" type="{FMU}" source="{fmus['ball']}">
+        <ssd:Connectors>{_connector("h", "output")}</ssd:Connectors>
+      </ssd:Component>{mid}
+    </ssd:Elements>
+    <ssd:Connections>
+      {_connection(("", "k_in"), ("mid", "u"), '<ssc:LinearTransformation factor="2" offset="0.5"/>')}
+      {_connection(("ball", "h"), ("mid", "h"), '<ssc:LinearTransformation factor="1.5"/>')}
+      {_connection(("mid", "y"), ("", "y_out"))}
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="2"/>
+</ssd:SystemStructureDescription>
+"""
+
+
+def write_real_nested(archive: Path, zoo: dict[str, Path]) -> Path:
+    """:func:`real_nested_ssd` as an .ssp archive with the zoo FMUs inside."""
+    archive.parent.mkdir(parents=True, exist_ok=True)
+    sources = {"feedthrough": "resources/ZooFeedthrough.fmu", "ball": "resources/ZooBouncingBall.fmu"}
+    with zipfile.ZipFile(archive, "w") as zf:
+        zf.writestr("SystemStructure.ssd", real_nested_ssd(sources))
+        for stem in ("ZooFeedthrough", "ZooBouncingBall"):
+            zf.write(zoo[stem], f"resources/{stem}.fmu")
+    return archive
