@@ -15,7 +15,7 @@ from pathlib import Path
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from cosim.fmubuild import build_all
 
-    results = build_all(names=args.names or None, force=args.force, jobs=args.jobs)
+    results = build_all(names=args.names or None, force=args.force, jobs=args.jobs, platforms=args.platforms)
     for result in results:
         state = "built" if result.rebuilt else "up to date"
         print(f"{result.path}  ({state})")
@@ -320,10 +320,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="compile the plant FMUs from fmus/ into fmus/build/",
         description="Compile the plant models in fmus/ with the machine's C compiler into FMI 2.0 "
         "(fmus/build/<Name>.fmu) and FMI 3.0 (fmus/build/<Name>-fmi3.fmu) FMUs. Incremental: an "
-        "FMU is rebuilt only when its sources changed.",
+        "FMU is rebuilt only when its sources changed. --platforms adds binaries for other platforms, "
+        "cross-compiled with zig (pip install ziglang lief) and checked for what a loader needs; "
+        "see docs/fmus.md.",
     )
     p.add_argument("names", nargs="*", help="plants to build (default: all)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    p.add_argument("--platforms", default="native", metavar="native|all|LIST",
+                   help="native (default: this machine), all (x86_64-linux, aarch64-linux, x86_64-windows, "
+                        "x86_64-darwin, aarch64-darwin) or a comma-separated list of those")
     p.add_argument("--jobs", type=_at_least_one, default=2, help="parallel compiler jobs (default 2)")
     p.set_defaults(func=_cmd_build_fmus)
 

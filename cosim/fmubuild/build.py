@@ -10,6 +10,12 @@ For each plant in ``fmus/<Name>/`` and each FMI version the build
 3. otherwise stages ``modelDescription.xml``, ``sources/`` and ``binaries/<platform>/<Name><ext>``
    in a temporary folder, compiles with the machine's C compiler (``$CC``, else cc/gcc/clang) and
    zips it deterministically into ``fmus/build/<Name>.fmu`` (FMI 2.0) or ``<Name>-fmi3.fmu``.
+
+``platforms`` (``cosim build-fmus --platforms native|all|LIST``) adds binaries for other platforms,
+cross-compiled with zig (:mod:`cosim.fmubuild.platforms`, :mod:`cosim.fmubuild.cross`) and
+checked for what a loader needs (:mod:`cosim.fmubuild.binaries`). The stamp beside the FMU
+records the platforms it holds, so a native build keeps an FMU built for more platforms from the
+same inputs. The conformance zoo (test FMUs, never shipped) is built for the native platform only.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from cosim.fmubuild.modeldescription import (
     fmi3_build_description,
     fmi3_model_description,
 )
+from cosim.fmubuild.platforms import Platform, native_platform, resolve_platforms
 from cosim.fmubuild.reader import load_definition
 
 FMIVersion = Literal[1, 2, 3]
@@ -78,6 +85,7 @@ class _Target:
     input_hash: str
     group: str = "plant"
     interface: str | None = None  # FMI 1.0 only
+    platforms: tuple[Platform, ...] = ()  # empty: the native platform only
 
 
 ZOO = "zoo"  # fmus/zoo/<Name>/: the conformance zoo (FMI features, not plants), built into build/zoo/
@@ -110,7 +118,8 @@ def fmu_path(build_dir: Path, name: str, fmi_version: FMIVersion, group: str = "
 
 
 def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2,
-              source_dir: Path | None = None, build_dir: Path | None = None) -> list[BuildResult]:
+              source_dir: Path | None = None, build_dir: Path | None = None,
+              platforms: str | list[str] | None = "native") -> list[BuildResult]:
     """Build the FMI 2.0 and FMI 3.0 FMUs of the plants ``names`` (default: all).
 
     Parameters
@@ -121,6 +130,8 @@ def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2
     source_dir : the folder with ``framework/`` and one folder per plant (default: the repository's
         ``fmus/``).
     build_dir : where the FMUs go (default: ``<source_dir>/build``).
+    platforms : ``native`` (this machine, its C compiler), ``all`` or a list of platform tuples
+        (:data:`cosim.fmubuild.platforms.PLATFORMS`); plants only, the zoo is always native.
 
     Returns one :class:`BuildResult` per FMU: the plants by name, then the conformance zoo of
     ``source_dir/zoo/`` (built into ``build_dir/zoo/``), each FMI 2.0 before 3.0 (a model whose
@@ -141,6 +152,11 @@ def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2
     if unknown:
         raise FMUBuildError(f"unknown plant(s) {', '.join(unknown)}: {source_dir} has {', '.join(available)}")
     compiler = find_compiler()
+    chosen = resolve_platforms(platforms)
+    if any(p != native_platform() for p in chosen):
+        from cosim.fmubuild.cross import zig_version
+
+        zig_version()  # FMUBuildError now, naming the package, rather than one per FMU
     targets = []
     for name in selected:
         group = "zoo" if name in zoo and name not in plants else "plant"
@@ -149,7 +165,7 @@ def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2
         for version in definition.fmi_versions:
             for interface in (definition.interfaces if version == 1 else (None,)):
                 targets.append(_target(definition, version, source_dir, model_dir, build_dir, compiler, group,
-                                       interface))
+                                       interface, chosen if group == "plant" else ()))
     for folder in {t.path.parent for t in targets}:
         folder.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -181,14 +197,14 @@ def _fmi_header_dir() -> Path:
 
 
 def _platform(fmi_version: FMIVersion) -> tuple[str, str]:
-    import fmpy
-
-    folder = fmpy.platform if fmi_version < 3 else fmpy.platform_tuple
-    return folder, fmpy.sharedLibraryExtension
+    """(binaries/ folder, library extension) of the native build."""
+    native = native_platform()
+    return native.folder(fmi_version), native.extension
 
 
 def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, model_dir: Path, build_dir: Path,
-            compiler: tuple[str, str], group: str, interface: str | None = None) -> _Target:
+            compiler: tuple[str, str], group: str, interface: str | None = None,
+            platforms: tuple[Platform, ...] = ()) -> _Target:
     framework = source_dir / "framework"
     sources = (f"fmi{fmi_version}Functions.c", "fmu_core.c", "variables.c", "model.c")
     files: dict[str, bytes] = {}
@@ -214,7 +230,7 @@ def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, model
     for generator in sorted(Path(__file__).parent.glob("*.py")):
         digest.update(generator.name.encode() + b"\0" + hashlib.sha256(generator.read_bytes()).digest())
     return _Target(d, fmi_version, files, sources, fmu_path(build_dir, d.name, fmi_version, group, interface),
-                   digest.hexdigest(), group, interface)
+                   digest.hexdigest(), group, interface, platforms)
 
 
 def _read(path: Path) -> bytes:
@@ -228,39 +244,111 @@ def _hash_file(path: Path) -> Path:
     return path.with_name(path.name + ".input-hash")
 
 
-def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
+def _platform_record(platforms: tuple[Platform, ...]) -> str:
+    """The stamp's second line: the platforms an FMU holds and, for cross builds, the zig version."""
+    cross = [p for p in platforms if p != native_platform()]
+    zig = ""
+    if cross:
+        from cosim.fmubuild.cross import zig_version
+
+        zig = f" zig {zig_version()}"
+    return "platforms: " + ",".join(p.name for p in platforms) + zig
+
+
+def _up_to_date(t: _Target, platforms: tuple[Platform, ...]) -> bool:
+    """Same inputs, and at least the requested platforms (with the same zig) already inside."""
     stamp = _hash_file(t.path)
-    if not force and t.path.is_file() and stamp.is_file() and stamp.read_text().strip() == t.input_hash:
+    if not (t.path.is_file() and stamp.is_file()):
+        return False
+    lines = stamp.read_text().splitlines()
+    if not lines or lines[0].strip() != t.input_hash:
+        return False
+    built = lines[1] if len(lines) > 1 else f"platforms: {native_platform().name}"
+    names, _, zig = built.removeprefix("platforms: ").partition(" zig ")
+    wanted = _platform_record(platforms).removeprefix("platforms: ").partition(" zig ")[2]
+    return {p.name for p in platforms} <= set(names.split(",")) and (not wanted or zig == wanted)
+
+
+def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
+    platforms = t.platforms or (native_platform(),)
+    if not force and _up_to_date(t, platforms):
         return BuildResult(t.definition.name, t.fmi_version, t.path, False, t.input_hash, t.group, t.interface)
-    folder, extension = _platform(t.fmi_version)
-    binary = f"binaries/{folder}/{t.definition.name}{extension}"
+    stamp = _hash_file(t.path)
     with tempfile.TemporaryDirectory(prefix=f"cosim-fmu-{t.definition.name}-") as tmp:
         stage = Path(tmp)
         for name, content in t.files.items():
             (stage / name).parent.mkdir(parents=True, exist_ok=True)
             (stage / name).write_bytes(content)
-        (stage / binary).parent.mkdir(parents=True)
-        _compile(t, compiler[0], stage, stage / binary)
+        binaries = _compile_platforms(t, compiler[0], stage, platforms)
+        if len(platforms) > 1 or platforms[0] != native_platform():
+            _check_binaries(t, stage, binaries)
         partial = t.path.with_name(f".{t.path.name}.{os.getpid()}.partial")
-        _zip(stage, sorted([*t.files, binary]), partial)
+        _zip(stage, sorted([*t.files, *binaries]), partial)
         stamp.unlink(missing_ok=True)
         os.replace(partial, t.path)
-    stamp.write_text(t.input_hash + "\n")
+    stamp.write_text(t.input_hash + "\n" + _platform_record(platforms) + "\n")
     return BuildResult(t.definition.name, t.fmi_version, t.path, True, t.input_hash, t.group, t.interface)
 
 
-def _compile(t: _Target, cc: str, stage: Path, output: Path) -> None:
+def _compile_platforms(t: _Target, cc: str, stage: Path, platforms: tuple[Platform, ...]) -> list[str]:
+    """Compile the binary of every platform into the stage; the FMU paths of the binaries. Two
+    macOS platforms of an FMI 1/2 FMU share ``darwin64``: one universal file of both."""
+    from cosim.fmubuild.cross import clean_side_files, fat_macho
+
+    by_folder: dict[str, list[Platform]] = {}
+    for p in platforms:
+        by_folder.setdefault(p.folder(t.fmi_version), []).append(p)
+    written = []
+    for folder, group in by_folder.items():
+        binary = f"binaries/{folder}/{t.definition.name}{group[0].extension}"
+        (stage / binary).parent.mkdir(parents=True)
+        if len(group) == 1:
+            _compile(t, cc, stage, stage / binary, group[0])
+        else:
+            slices = []
+            for p in group:
+                thin = stage / "thin" / p.name / Path(binary).name
+                thin.parent.mkdir(parents=True)
+                _compile(t, cc, stage, thin, p)
+                slices.append(thin.read_bytes())
+            (stage / binary).write_bytes(fat_macho(slices))
+        clean_side_files(stage / binary)
+        written.append(binary)
+    return written
+
+
+def _check_binaries(t: _Target, stage: Path, binaries: list[str]) -> None:
+    from cosim.fmubuild.binaries import check_binary
+
+    problems = []
+    for binary in binaries:
+        problems += check_binary(stage / binary, binary.split("/")[1], t.fmi_version)
+    if problems:
+        raise FMUBuildError(f"{t.path.name}: the binaries are not loadable as built:\n  " + "\n  ".join(problems))
+
+
+def _compile(t: _Target, cc: str, stage: Path, output: Path, target: Platform | None = None) -> None:
+    """Compile the FMU's sources into ``output``: with ``cc`` for the native platform, with zig
+    for any other."""
     sources_dir = stage / "sources"
-    command = [cc, *CFLAGS, "-I", str(sources_dir), *(str(sources_dir / s) for s in t.sources),
+    if target is None or target == native_platform():
+        compiler = [cc, *CFLAGS]
+        where = "the C compiler"
+    else:
+        from cosim.fmubuild.cross import zig_command
+
+        compiler = zig_command(target, CFLAGS, output)
+        where = f"zig for {target.name}"
+    command = [*compiler, "-I", str(sources_dir), *(str(sources_dir / s) for s in t.sources),
                "-o", str(output), *LIBS]
     try:
-        result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+        result = subprocess.run(command, capture_output=True, text=True, timeout=600)
     except (OSError, subprocess.TimeoutExpired) as exc:
-        raise FMUBuildError(f"{t.path.name}: cannot run the C compiler: {exc}") from exc
+        raise FMUBuildError(f"{t.path.name}: cannot run {where}: {exc}") from exc
     if result.returncode != 0:
         output_text = (result.stderr + result.stdout).replace(str(sources_dir) + os.sep, "sources/")
-        raise FMUBuildError(f"{t.path.name}: compiling {t.definition.name} (FMI {t.fmi_version}.0) failed "
-                            f"with exit code {result.returncode}:\n{output_text.rstrip()}")
+        raise FMUBuildError(f"{t.path.name}: compiling {t.definition.name} (FMI {t.fmi_version}.0) with {where} "
+                            f"failed with exit code {result.returncode}:\n{output_text.rstrip()}")
 
 
 def _zip(stage: Path, names: list[str], target: Path) -> None:
