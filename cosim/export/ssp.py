@@ -304,6 +304,7 @@ def _write_tree(system, root: Path, out: Path, flat: bool = False) -> ExportRepo
             if source is None:
                 source = names.allocate(fmu.name, ("fmu", fmu))
                 shutil.copy2(fmu, resources / source)
+                _warn_single_platform(fmu, report)
             variables = participant.info.variables
             if participant.interface == "model-exchange":
                 implementations[element] = "ModelExchange"
@@ -424,6 +425,16 @@ def _write_tree(system, root: Path, out: Path, flat: bool = False) -> ExportRepo
     for warning in report.warnings:
         log.warning("%s", warning)
     return report
+
+
+def _warn_single_platform(fmu: Path, report: ExportReport) -> None:
+    """An FMU with binaries for one platform only runs for partners on that platform only."""
+    from cosim.fmubuild.binaries import fmu_binaries
+
+    folders = sorted(fmu_binaries(fmu))
+    if len(folders) == 1:
+        report.warnings.append(f"{fmu.name} has binaries for {folders[0]} only; partners on other platforms "
+                               f"must compile its sources (for cosim's plants: cosim build-fmus --platforms all)")
 
 
 def _nest(path: Path, inputs, aliases, input_source, values_file: str | None) -> None:

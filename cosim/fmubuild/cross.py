@@ -17,11 +17,13 @@ from pathlib import Path
 from cosim.errors import FMUBuildError
 from cosim.fmubuild.platforms import Platform
 
-# Flags beside the build's own CFLAGS: no debug information (zig adds it otherwise), and no
-# warning for the FMI 3 header's "()" callback declarations, which zig's clang treats as an error
-# under -Werror (-Wstrict-prototypes); a macOS library also names itself by @rpath, not the
-# build folder (zig_command).
-ZIG_FLAGS = ("-g0", "-Wno-strict-prototypes")
+# Flags beside the build's own CFLAGS: no debug information (zig adds it otherwise); no warning
+# for the FMI 3 header's "()" callback declarations, which zig's clang treats as an error under
+# -Werror (-Wstrict-prototypes); no fused multiply-add where the source has a multiply and an add
+# (clang contracts them on aarch64 by default; gcc on x86_64 does not), so the platforms differ
+# only by their C libraries' transcendental functions. A macOS library also names itself by
+# @rpath, not the build folder (zig_command).
+ZIG_FLAGS = ("-g0", "-Wno-strict-prototypes", "-ffp-contract=off")
 
 
 @lru_cache(maxsize=None)

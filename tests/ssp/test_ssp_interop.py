@@ -221,7 +221,8 @@ if LATERAL.exists():
         from cosim.system import load_system
 
         report = export_ssp(LATERAL, tmp_path / "lane_change.ssp")
-        assert report.warnings == []
+        # (one warning per plant FMU built for this machine only: the CI build is native)
+        assert [w for w in report.warnings if "has binaries for linux64 only" not in w] == []
         original = cosim_run("gauss-seidel", LATERAL)
         imported = run_system(load_system(report.path))
         assert imported.ok, imported.error

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -27,3 +28,14 @@ def require_module(name: str, reason: str = ""):
             pytest.fail(f"CI=true but {message}", pytrace=False)
         pytest.skip(message)
 TEST_FMU_SOURCES = ROOT / "tests" / "fmus" / "sources"  # FMUs that exist only for tests
+
+
+def require_program(name: str, package: str):
+    """The path of the program ``name``; skip the test if it is not installed (fail under CI)."""
+    path = shutil.which(name)
+    if path is None:
+        message = f"{name} is not installed (apt-get install {package})"
+        if UNDER_CI:
+            pytest.fail(f"CI=true but {message}", pytrace=False)
+        pytest.skip(message)
+    return path
