@@ -116,6 +116,8 @@ def variables_h(d: ModelDefinition, fmi_version: int = 2, fmi1_interface: str | 
         f"#define MODEL_HAS_EVENT_UPDATE {int(d.event_update_hook)}",
         f"#define MODEL_HAS_VALIDATE {int(d.validate_hook)}",
         f"#define MODEL_HAS_CHECK {int(d.check_hook)}",
+        f"#define MODEL_HAS_RELEASE {int(d.release_hook)}",
+        f"#define MODEL_HAS_FMU_STATE {int(d.fmu_state)}",
         f"#define MODEL_HAS_FAULTS {int(d.fault_hook)}",
         f"#define MODEL_INTEGRATOR_RK45 {int(d.integrator == 'rk45')}",
         f"#define MODEL_DEFAULT_TOLERANCE {_c_double(tolerance)}",

@@ -118,6 +118,9 @@ class ModelDefinition:
     event_update_hook: bool = False
     fmi_versions: tuple[int, ...] = (2, 3)
     fault_hook: bool = False  # test FMUs: model_fault_overrun (model.h)
+    release_hook: bool = False  # model_release at fmiFreeInstance (model.h)
+    fmu_state: bool = True  # canGetAndSetFMUstate / canSerializeFMUstate
+    once_per_process: bool = False  # canBeInstantiatedOnlyOncePerProcess
 
     @property
     def model_exchange(self) -> bool:

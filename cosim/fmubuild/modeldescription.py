@@ -148,7 +148,8 @@ def fmi2_model_description(d: ModelDefinition, sources: list[str]) -> str:
         generationTool=GENERATION_TOOL, variableNamingConvention="structured",
         numberOfEventIndicators=len(d.event_indicators)))
     common = dict(modelIdentifier=d.name, canNotUseMemoryManagementFunctions=True,
-                  canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+                  canGetAndSetFMUstate=d.fmu_state, canSerializeFMUstate=d.fmu_state,
+                  canBeInstantiatedOnlyOncePerProcess=d.once_per_process or None)
     interfaces = []
     if d.model_exchange:
         interfaces.append(ET.SubElement(root, "ModelExchange", _attrs(**common, completedIntegratorStepNotNeeded=True)))
@@ -196,7 +197,8 @@ def fmi3_model_description(d: ModelDefinition) -> str:
     root = ET.Element("fmiModelDescription", _attrs(
         fmiVersion="3.0", modelName=d.name, instantiationToken=d.instantiation_token,
         description=d.description, generationTool=GENERATION_TOOL, variableNamingConvention="structured"))
-    common = dict(modelIdentifier=d.name, canGetAndSetFMUState=True, canSerializeFMUState=True)
+    common = dict(modelIdentifier=d.name, canGetAndSetFMUState=d.fmu_state, canSerializeFMUState=d.fmu_state,
+                  canBeInstantiatedOnlyOncePerProcess=d.once_per_process or None)
     if d.model_exchange:
         ET.SubElement(root, "ModelExchange", _attrs(**common))
     if d.co_simulation:

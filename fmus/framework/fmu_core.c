@@ -166,6 +166,9 @@ FmuStatus fmu_init(FmuInstance *inst, int fmi_version, FmuInterface interface, c
 
 void fmu_free(FmuInstance *inst) {
     if (!inst) return;
+#if MODEL_HAS_RELEASE
+    model_release(&inst->d.v);
+#endif
     free(inst->name);
     free(inst);
 }
@@ -948,7 +951,10 @@ FmuStatus fmu_do_step(FmuInstance *inst, const char *fn, double tc, double h) {
 #if MODEL_HAS_CHECK
     {
         char message[MESSAGE_SIZE];
-        if (model_check(&inst->d.v, inst->d.time, message, sizeof(message)) != 0) {
+        int verdict = model_check(&inst->d.v, inst->d.time, message, sizeof(message));
+        if (verdict == MODEL_CHECK_WARNING) {
+            fmu_log(inst, FMU_WARNING, LOG_STATUS_WARNING, "%s: at t = %.16g: %s", fn, inst->d.time, message);
+        } else if (verdict != 0) {
             return fmu_error(inst, "%s: at t = %.16g: %s", fn, inst->d.time, message);
         }
     }
@@ -1080,6 +1086,11 @@ static const Snapshot *valid_snapshot(FmuInstance *inst, const char *fn, const v
 
 FmuStatus fmu_get_state(FmuInstance *inst, const char *fn, void **state) {
     Snapshot *s;
+#if !MODEL_HAS_FMU_STATE
+    (void)state;
+    return fmu_error(inst, "%s: this FMU cannot save its state (canGetAndSetFMUstate is false: part of its "
+                     "state lives outside the model variables)", fn);
+#endif
     if (!state) return fmu_error(inst, "%s: FMUstate pointer is NULL", fn);
     s = (Snapshot *)*state;
     if (s && !valid_snapshot(inst, fn, s)) return FMU_ERROR;
@@ -1140,6 +1151,12 @@ FmuStatus fmu_serialize(FmuInstance *inst, const char *fn, const void *state, un
 }
 
 FmuStatus fmu_deserialize(FmuInstance *inst, const char *fn, const unsigned char buffer[], size_t size, void **state) {
+#if !MODEL_HAS_FMU_STATE
+    (void)buffer;
+    (void)size;
+    (void)state;
+    return fmu_error(inst, "%s: this FMU cannot restore a state (canGetAndSetFMUstate is false)", fn);
+#endif
     SerialHeader expected, actual;
     Snapshot *s;
     if (!buffer || !state) return fmu_error(inst, "%s: NULL argument", fn);

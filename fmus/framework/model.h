@@ -76,8 +76,18 @@ int model_validate(const ModelVariables *m, char *message, size_t size);
 /* Optional (model.yaml: check_hook: true). Called at the end of every Co-Simulation doStep with
  * the states at the new time: return 0 if the model is still valid, otherwise write a one-line
  * message (what is wrong, with values) into message[size] and return nonzero; doStep then
- * returns Error with that message. For conditions the equations cannot continue from. */
+ * returns Error with that message. For conditions the equations cannot continue from.
+ * MODEL_CHECK_WARNING instead logs the message as a warning (logStatusWarning) and doStep
+ * returns OK: something the importer should know but the model can continue from. */
+#define MODEL_CHECK_WARNING 2
 int model_check(const ModelVariables *m, double time, char *message, size_t size);
+#endif
+
+#if MODEL_HAS_RELEASE
+/* Optional (model.yaml: release_hook: true). Called when the instance is freed: release what
+ * model_initialize took for it outside the model variables (e.g. a solver workspace that exists
+ * once per process). */
+void model_release(ModelVariables *m);
 #endif
 
 #endif /* MODEL_H */
