@@ -53,6 +53,9 @@ BUILD_FORMAT = "1"
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
           "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 LIBS = ("-lm",)
+# Third-party C a model carries in its sources/ folder (the generated OSQP solver of a native
+# controller) is compiled with its own warnings off: -Werror stays for our code only.
+THIRD_PARTY_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-w")
 
 FRAMEWORK_HEADERS = ("fmu_core.h", "fmu_types.h", "model.h")
 FMI_HEADERS = {
@@ -86,6 +89,7 @@ class _Target:
     group: str = "plant"
     interface: str | None = None  # FMI 1.0 only
     platforms: tuple[Platform, ...] = ()  # empty: the native platform only
+    third_party: tuple[str, ...] = ()  # C files of the model's sources/ folder (THIRD_PARTY_CFLAGS)
 
 
 ZOO = "zoo"  # fmus/zoo/<Name>/: the conformance zoo (FMI features, not plants), built into build/zoo/
@@ -172,6 +176,25 @@ def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2
         return list(pool.map(lambda t: _build(t, compiler, force), targets))
 
 
+def build_model(model_dir: Path, build_dir: Path, platforms: str | list[str] | None = "native",
+                source_dir: Path | None = None, force: bool = False) -> list[BuildResult]:
+    """Build the FMUs of one model folder anywhere (``model.yaml``, ``model.c`` and optionally a
+    ``sources/`` folder of extra C files and headers, compiled as third-party code) on the
+    framework of ``source_dir`` (default: the repository's ``fmus/``) into ``build_dir``: how a
+    native controller FMU is built from the folder :mod:`cosim.export.native_controller` writes."""
+    source_dir = Path(source_dir) if source_dir else default_source_dir()
+    if not (source_dir / "framework").is_dir():
+        raise FMUBuildError(f"{source_dir} has no framework/ folder: pass the fmus/ source folder as source_dir")
+    model_dir, build_dir = Path(model_dir), Path(build_dir)
+    compiler = find_compiler()
+    chosen = resolve_platforms(platforms)
+    definition = load_definition(model_dir / "model.yaml")
+    targets = [_target(definition, version, source_dir, model_dir, build_dir, compiler, "plant", None, chosen)
+               for version in definition.fmi_versions if version != 1]
+    build_dir.mkdir(parents=True, exist_ok=True)
+    return [_build(t, compiler, force) for t in targets]
+
+
 @lru_cache(maxsize=None)
 def find_compiler() -> tuple[str, str]:
     """(path, identity) of the C compiler: ``$CC`` or the first of cc, gcc, clang on PATH."""
@@ -206,8 +229,10 @@ def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, model
             compiler: tuple[str, str], group: str, interface: str | None = None,
             platforms: tuple[Platform, ...] = ()) -> _Target:
     framework = source_dir / "framework"
-    sources = (f"fmi{fmi_version}Functions.c", "fmu_core.c", "variables.c", "model.c")
-    files: dict[str, bytes] = {}
+    extra = sorted((model_dir / "sources").glob("*.[ch]")) if (model_dir / "sources").is_dir() else []
+    third_party = tuple(f.name for f in extra if f.suffix == ".c")
+    sources = (f"fmi{fmi_version}Functions.c", "fmu_core.c", "variables.c", "model.c", *third_party)
+    files: dict[str, bytes] = {f"sources/{f.name}": _read(f) for f in extra}
     for name in (f"fmi{fmi_version}Functions.c", "fmu_core.c", *FRAMEWORK_HEADERS):
         files[f"sources/{name}"] = _read(framework / name)
     files["sources/model.c"] = _read(model_dir / "model.c")
@@ -230,7 +255,7 @@ def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, model
     for generator in sorted(Path(__file__).parent.glob("*.py")):
         digest.update(generator.name.encode() + b"\0" + hashlib.sha256(generator.read_bytes()).digest())
     return _Target(d, fmi_version, files, sources, fmu_path(build_dir, d.name, fmi_version, group, interface),
-                   digest.hexdigest(), group, interface, platforms)
+                   digest.hexdigest(), group, interface, platforms, third_party)
 
 
 def _read(path: Path) -> bytes:
@@ -329,18 +354,32 @@ def _check_binaries(t: _Target, stage: Path, binaries: list[str]) -> None:
 
 def _compile(t: _Target, cc: str, stage: Path, output: Path, target: Platform | None = None) -> None:
     """Compile the FMU's sources into ``output``: with ``cc`` for the native platform, with zig
-    for any other."""
+    for any other. Third-party sources are compiled to objects first, with their own flags."""
     sources_dir = stage / "sources"
-    if target is None or target == native_platform():
-        compiler = [cc, *CFLAGS]
-        where = "the C compiler"
+    native = target is None or target == native_platform()
+    if native:
+        compiler, where = [cc, *CFLAGS], "the C compiler"
+        third_party_compiler = [cc, *THIRD_PARTY_CFLAGS]
     else:
         from cosim.fmubuild.cross import zig_command
 
-        compiler = zig_command(target, CFLAGS, output)
-        where = f"zig for {target.name}"
-    command = [*compiler, "-I", str(sources_dir), *(str(sources_dir / s) for s in t.sources),
-               "-o", str(output), *LIBS]
+        compiler, where = zig_command(target, CFLAGS, output), f"zig for {target.name}"
+        third_party_compiler = [c for c in zig_command(target, THIRD_PARTY_CFLAGS, output)
+                                if not c.startswith("-Wl,")]
+    objects = []
+    for index, name in enumerate(t.third_party):
+        obj = output.parent / f".{output.stem}-{index}.o"
+        _run_compiler(t, [*third_party_compiler, "-c", "-I", str(sources_dir), str(sources_dir / name), "-o", str(obj)],
+                      sources_dir, where)
+        objects.append(str(obj))
+    own = [s for s in t.sources if s not in t.third_party]
+    _run_compiler(t, [*compiler, "-I", str(sources_dir), *(str(sources_dir / s) for s in own), *objects,
+                      "-o", str(output), *LIBS], sources_dir, where)
+    for obj in objects:
+        Path(obj).unlink(missing_ok=True)
+
+
+def _run_compiler(t: _Target, command: list[str], sources_dir: Path, where: str) -> None:
     try:
         result = subprocess.run(command, capture_output=True, text=True, timeout=600)
     except (OSError, subprocess.TimeoutExpired) as exc:

@@ -1,0 +1,187 @@
+"""Native controller FMUs: the MPC in C, its QP solver from OSQP's code generation.
+
+``cosim export-controller longitudinal_mpc OUT.fmu [--set NAME=VALUE ...]`` writes an FMI 2.0 (and,
+with ``--fmi 3``, 3.0) Co-Simulation FMU that needs nothing on the importing side: no Python, no
+cosim. It is built from
+
+* ``fmus/controllers/LongitudinalMPC/model.yaml`` (the variables; start values from the export's
+  parameters) and ``model.c`` (the controller in C, on the FMU framework of ``fmus/framework/``);
+* ``sources/mpc_config.h``, generated here: what is fixed at export time (the horizons ``ny`` and
+  ``nu``, the rows and priorities of Tables I and II, OSQP's rho);
+* OSQP's generated solver (``osqp.OSQP.codegen``, embedded mode 2: matrices updatable, so P can
+  change every sample), from the very OSQP object the Python controller sets up for the same
+  parameters, so both start from the same problem, scaling and settings.
+
+Structural parameters (``ny``, ``nu``, the policy tables) are fixed at export time and named in the
+FMU's description; everything else is an FMU parameter with its unit. A configuration the C code
+does not implement (``cost_form: paper``, an input delay, an actuator lag, polishing) is refused by
+name: export it with ``--python``. The lateral MPC has no native form yet and is refused the same way.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cosim.errors import CosimError
+
+NATIVE = {"longitudinal_mpc": "LongitudinalMPC"}
+OSQP_PREFIX = "lmpc_"
+PRIORITY_CODES = {"LS": 0, "IM": 1, "VR": 2}
+
+
+class NativeExportError(CosimError):
+    """A controller (or this configuration of it) has no native FMU form."""
+
+
+def native_controllers() -> list[str]:
+    """The registered controllers that export as native FMUs."""
+    return sorted(NATIVE)
+
+
+def _config(name: str, parameters: Mapping[str, Any]):
+    import controllers
+    from controllers.base import ParameterError
+    from cosim.export.controller_fmu import ControllerFMUError
+
+    if name not in NATIVE:
+        known = ", ".join(controllers.names())
+        if name not in controllers.names():
+            raise ControllerFMUError(f"unknown controller '{name}' (registered: {known})")
+        raise NativeExportError(f"controller '{name}' has no native (C) FMU form yet; export it with --python "
+                                f"(needs Python and cosim on the importing side). Native: {', '.join(NATIVE)}")
+    spec = controllers.spec(name)
+    try:
+        config = controllers.make_config(spec.config_cls, dict(parameters))
+        controller = spec.factory(config)
+    except (ParameterError, ValueError, TypeError) as exc:
+        raise ControllerFMUError(f"controller '{name}': {exc}") from None
+    return config, controller
+
+
+def _check_native(name: str, config) -> None:
+    refusals = []
+    if config.cost_form != "corrected":
+        refusals.append("cost_form 'paper' (the paper's literal eq 9)")
+    if config.input_delay_steps != 0:
+        refusals.append(f"input_delay_steps = {config.input_delay_steps}")
+    if config.actuator_time_constant != 0:
+        refusals.append(f"actuator_time_constant = {config.actuator_time_constant}")
+    if config.polish:
+        refusals.append("polish = true (OSQP's generated code has no polishing)")
+    if refusals:
+        raise NativeExportError(f"controller '{name}': the native FMU implements the first-order model with the "
+                                f"corrected cost; not {', '.join(refusals)}. Export it with --python")
+
+
+def _start_values(config) -> dict[str, Any]:
+    """model.yaml start values from the controller's configuration."""
+    skip = {"ny", "nu", "cost_form", "input_delay_steps", "actuator_time_constant", "polish", "grade_rows_deg",
+            "grade_priorities", "slip_rows", "slip_priorities", "W", "max_consecutive_fallbacks"}
+    values = {k: v for k, v in vars(config).items() if k not in skip}
+    values.update({f"W_{i + 1}": float(w) for i, w in enumerate(config.W)})
+    values["max_consecutive_fallbacks"] = (-1 if config.max_consecutive_fallbacks is None
+                                           else int(config.max_consecutive_fallbacks))
+    return values
+
+
+def _intervals(prefix: str, table) -> list[str]:
+    rows = [r.interval for r in table.rows]
+    return [
+        f"#define MPC_N_{prefix} {len(rows)}",
+        f"static const double {prefix}_LOWER[] = {{{', '.join(repr(float(r.lower)) for r in rows)}}};",
+        f"static const double {prefix}_UPPER[] = {{{', '.join(repr(float(r.upper)) for r in rows)}}};",
+        f"static const int {prefix}_LOWER_CLOSED[] = {{{', '.join(str(int(r.closed_lower)) for r in rows)}}};",
+        f"static const int {prefix}_UPPER_CLOSED[] = {{{', '.join(str(int(r.closed_upper)) for r in rows)}}};",
+        f"static const int {prefix}_PRIORITY[][4] = {{"
+        + ", ".join("{" + ", ".join(str(PRIORITY_CODES[p]) for p in r.priorities) + "}" for r in table.rows) + "};",
+    ]
+
+
+def _config_header(config) -> str:
+    from controllers.longitudinal.adaptive_weights import grade_table, slip_table
+
+    lines = [
+        "/* Generated by cosim export-controller (cosim/export/native_controller.py): what is fixed",
+        " * at export time. Grade rows in radians; priorities 0 = LS, 1 = IM, 2 = VR. */",
+        "#ifndef MPC_CONFIG_H", "#define MPC_CONFIG_H", "",
+        f"#define MPC_NY {config.ny}", f"#define MPC_NU {config.nu}",
+        f"#define MPC_RHO {config.qp_settings.rho!r}",
+        f"#define MPC_SOLVER {OSQP_PREFIX}solver", f'#include "{OSQP_PREFIX}workspace.h"', "",
+        *_intervals("GRADE", grade_table(config.grade_rows_deg, config.grade_priorities)),
+        *_intervals("SLIP", slip_table(config.slip_rows, config.slip_priorities)),
+        "", "#endif", "",
+    ]
+    return "\n".join(lines)
+
+
+def _codegen(controller, folder: Path) -> None:
+    """OSQP's generated solver for the controller's QP, flattened into ``folder``."""
+    solver = controller._qp._osqp  # the OSQP object the Python controller set up
+    with tempfile.TemporaryDirectory(prefix="cosim-osqp-") as tmp:
+        solver.codegen(tmp, parameters="matrices", extension_name=None, prefix=OSQP_PREFIX, force_rewrite=True,
+                       printing_enable=False, profiling_enable=False, interrupt_enable=False)
+        generated = Path(tmp)
+        for path in sorted(generated.rglob("*")):
+            if path.suffix not in (".c", ".h") or path.name == "emosqp.c":
+                continue
+            target = folder / path.name
+            if target.exists():
+                raise NativeExportError(f"OSQP's generated code has two files named {path.name}")
+            shutil.copy2(path, target)
+
+
+def _model_yaml(template: Path, config, structural: str) -> str:
+    data = yaml.safe_load(template.read_text())
+    starts = _start_values(config)
+    for variable in data["variables"]:
+        if variable["name"] in starts:
+            variable["start"] = starts[variable["name"]]
+    data["description"] = f"{data['description']} {structural}"
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+def write_model(name: str, parameters: Mapping[str, Any], folder: Path) -> Path:
+    """The model folder of controller ``name``'s native FMU (model.yaml, model.c, sources/)."""
+    from cosim.fmubuild import default_source_dir
+
+    config, controller = _config(name, parameters)
+    _check_native(name, config)
+    template = default_source_dir() / "controllers" / NATIVE[name]
+    folder = Path(folder)
+    sources = folder / "sources"
+    sources.mkdir(parents=True, exist_ok=True)
+    structural = (f"Fixed at export: ny = {config.ny}, nu = {config.nu}, grade rows {list(config.grade_rows_deg)} deg "
+                  f"with priorities {list(config.grade_priorities)}, slip rows {list(config.slip_rows)} with "
+                  f"priorities {list(config.slip_priorities)}; solver OSQP (code-generated, rho "
+                  f"{config.qp_settings.rho}, alpha {config.qp_settings.alpha}, scaling {config.qp_settings.scaling}).")
+    (folder / "model.yaml").write_text(_model_yaml(template / "model.yaml", config, structural))
+    shutil.copy2(template / "model.c", folder / "model.c")
+    (sources / "mpc_config.h").write_text(_config_header(config))
+    _codegen(controller, sources)
+    return folder
+
+
+def build_native_controller(name: str, out: Path | str, parameters: Mapping[str, Any] | None = None,
+                            platforms: str = "native", fmi_version: int = 2) -> Path:
+    """Write controller ``name`` as a native FMI ``fmi_version`` Co-Simulation FMU to ``out``."""
+    from cosim.export.controller_fmu import ControllerFMUError
+    from cosim.fmubuild.build import build_model
+
+    out = Path(out)
+    if out.suffix != ".fmu":
+        raise ControllerFMUError(f"output file must end in .fmu, got {out}")
+    if fmi_version not in (2, 3):
+        raise ControllerFMUError(f"fmi_version must be 2 or 3, got {fmi_version}")
+    with tempfile.TemporaryDirectory(prefix="cosim-native-") as tmp:
+        model = write_model(name, parameters or {}, Path(tmp) / "model")
+        results = build_model(model, Path(tmp) / "build", platforms=platforms)
+        built = next(r.path for r in results if r.fmi_version == fmi_version)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(built, out)
+    return out
