@@ -134,9 +134,22 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_controller(args: argparse.Namespace) -> int:
-    from cosim.export.controller_fmu import build_controller_fmu, parse_assignments
+    from cosim.export.controller_fmu import (
+        ControllerFMUError,
+        build_controller_fmu,
+        parse_assignments,
+    )
 
-    path = build_controller_fmu(args.name, args.out, parse_assignments(args.set))
+    parameters = parse_assignments(args.set)
+    if args.python:
+        if args.fmi != 2 or args.platforms != "native":
+            raise ControllerFMUError("--python writes an FMI 2.0 pythonfmu FMU (its Python half runs anywhere the "
+                                     "importer's Python does): --fmi and --platforms apply to native FMUs only")
+        path = build_controller_fmu(args.name, args.out, parameters)
+    else:
+        from cosim.export.native_controller import build_native_controller
+
+        path = build_native_controller(args.name, args.out, parameters, platforms=args.platforms, fmi_version=args.fmi)
     print(path)
     return 0
 
@@ -372,14 +385,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_export_ssp)
 
     p = sub.add_parser(
-        "export-controller", help="package a registered controller as an FMI 2.0 Co-Simulation FMU",
-        description="Package controller NAME (e.g. longitudinal_mpc) as an FMI 2.0 Co-Simulation FMU "
-        "(pythonfmu) with the inputs, outputs and parameters of its participant. The FMU runs the "
-        "controller's Python code in the importing tool's Python, which must have cosim installed.")
+        "export-controller", help="package a registered controller as a Co-Simulation FMU (native C by default)",
+        description="Package controller NAME (e.g. longitudinal_mpc) as a Co-Simulation FMU. By default a "
+        "native FMU: the controller in C with OSQP's generated solver, needing nothing on the importing side "
+        "(FMI 2.0, or 3.0 with --fmi 3; binaries for other platforms with --platforms all). Horizons and policy "
+        "tables are fixed at export (--set ny=30); the other parameters are FMU parameters. A controller or a "
+        "configuration without a native form is refused by name: --python then packages it with pythonfmu "
+        "(FMI 2.0; the importing tool's Python must have cosim installed). See docs/exchange.md.")
     p.add_argument("name", help="registered controller name")
     p.add_argument("out", help="the .fmu file to write")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
                    help="start value of a parameter (repeatable), e.g. --set ny=30 --set weights=fixed")
+    p.add_argument("--python", action="store_true",
+                   help="a pythonfmu FMU that runs the Python controller (needs Python and cosim where it runs)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of a native FMU (default 2)")
+    p.add_argument("--platforms", default="native", metavar="native|all|LIST",
+                   help="binaries of a native FMU, as for build-fmus (default: this machine)")
     p.set_defaults(func=_cmd_export_controller)
 
     p = sub.add_parser(

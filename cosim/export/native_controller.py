@@ -45,23 +45,18 @@ def native_controllers() -> list[str]:
 
 
 def _config(name: str, parameters: Mapping[str, Any]):
+    """The controller's configuration and a Python instance of it, checked as for ``--python``
+    (the same messages: unknown names with a did-you-mean, bad parameters)."""
     import controllers
-    from controllers.base import ParameterError
-    from cosim.export.controller_fmu import ControllerFMUError
+    from cosim.export.controller_fmu import controller_interface
 
+    controller_interface(name, parameters)  # ControllerFMUError for any bad name or parameter
     if name not in NATIVE:
-        known = ", ".join(controllers.names())
-        if name not in controllers.names():
-            raise ControllerFMUError(f"unknown controller '{name}' (registered: {known})")
         raise NativeExportError(f"controller '{name}' has no native (C) FMU form yet; export it with --python "
                                 f"(needs Python and cosim on the importing side). Native: {', '.join(NATIVE)}")
     spec = controllers.spec(name)
-    try:
-        config = controllers.make_config(spec.config_cls, dict(parameters))
-        controller = spec.factory(config)
-    except (ParameterError, ValueError, TypeError) as exc:
-        raise ControllerFMUError(f"controller '{name}': {exc}") from None
-    return config, controller
+    config = controllers.make_config(spec.config_cls, dict(parameters))
+    return config, spec.factory(config)
 
 
 def _check_native(name: str, config) -> None:

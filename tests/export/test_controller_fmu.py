@@ -74,7 +74,7 @@ def test_controller_fmu_has_the_participants_interface(mpc_fmu):
 
 def test_export_controller_cli_bakes_start_values_and_reports_bad_input(tmp_path, capsys):
     out = tmp_path / "c.fmu"
-    assert main(["export-controller", "longitudinal_mpc", str(out), "--set", "ny=25",
+    assert main(["export-controller", "longitudinal_mpc", str(out), "--python", "--set", "ny=25",
                  "--set", "weights=fixed"]) == 0
     info = read_fmu_info(out)
     assert info.variables["ny"].start == 25 and info.variables["weights"].start == "fixed"
@@ -324,7 +324,7 @@ def test_non_finite_start_values_are_written_as_xs_double(tmp_path):
     assert [number(v) for v in (2.0, float("inf"), float("-inf"))] == ["2", "INF", "-INF"]
 
     out = tmp_path / "pi.fmu"
-    assert main(["export-controller", "pi_speed", str(out), "--set", "u_min=-.inf"]) == 0
+    assert main(["export-controller", "pi_speed", str(out), "--python", "--set", "u_min=-.inf"]) == 0
     assert validate_fmu(str(out)) == []
     with zipfile.ZipFile(out) as archive:
         root = etree.fromstring(archive.read("modelDescription.xml"))

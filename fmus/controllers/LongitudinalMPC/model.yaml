@@ -42,7 +42,7 @@ variables:
   - {name: J, vr: 19, causality: output, variability: discrete, unit: "1", depends: [], description: "value of cost (8) at the applied plan, constant included"}
   - {name: solve_time, vr: 20, causality: output, variability: discrete, unit: s, depends: [], description: "wall time of osqp_solve (the Python controller reports OSQP's own solve_time)"}
   - {name: iterations, vr: 21, causality: output, variability: discrete, unit: "1", depends: [], description: OSQP ADMM iterations}
-  - {name: status, vr: 22, causality: output, variability: discrete, unit: "1", depends: [], description: "OSQP status value (1 = solved; 3 primal infeasible, -2 maximum iterations, ...)"}
+  - {name: status, vr: 22, causality: output, variability: discrete, unit: "1", depends: [], description: "OSQP status value (OSQP 1.x: 1 solved, 2 solved inaccurate, 3 primal infeasible, 7 maximum iterations)"}
   - {name: fallback, vr: 23, causality: output, variability: discrete, unit: "1", depends: [], description: 1 when the shifted previous plan was applied instead of a solution}
 
   # ---- parameters: horizons and limits
