@@ -16,7 +16,11 @@ and road profile"):
   updated when the weights change, which shows what the per-step re-linearisation costs;
 - ``osqp-setup``: a new ``osqp.OSQP`` set up and solved every step (public API, cold);
 - ``cvxpy``: a cvxpy problem built once with parameters (DPP: the cost is ``|R x|^2 + f'x`` with
-  ``R`` the Cholesky factor of ``S``), re-solved every step by OSQP through cvxpy, warm-started.
+  ``R`` the Cholesky factor of ``S``), re-solved every step by OSQP through cvxpy, warm-started;
+- ``native``: the native controller FMU (``cosim export-controller``: the controller in C, OSQP's
+  generated solver) in the same loop, driven through fmpy's ``FMU2Slave`` (``setReal`` of the four
+  inputs, ``doStep``, ``getReal`` of the outputs: the time is these three calls); its ``osqp solve``
+  column is the FMU's own ``solve_time`` output (wall time of ``osqp_solve`` measured in C).
 
 The time is the wall time of ``controller.step`` (``time.perf_counter``), so it includes the
 linearisation, the prediction and cost matrices, the adaptive weights and the bookkeeping.
@@ -182,8 +186,49 @@ def _rk4(v: float, u: float, theta: float, s: float, plant: VehicleParameters, T
     return v
 
 
-def closed_loop(ny: int, variant: str, duration: float = 100.0):
+class NativeFMU:
+    """The native controller FMU behind the controller's ``step`` interface (fmpy, FMI 2.0)."""
+
+    def __init__(self, ny: int, folder: str):
+        from pathlib import Path
+
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        from cosim.export.native_controller import build_native_controller
+
+        path = build_native_controller("longitudinal_mpc", Path(folder) / f"lmpc_{ny}.fmu", {"ny": ny})
+        md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName="mpc")
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        self.inputs = [self.vr[n] for n in ("v", "v_ref", "theta", "s")]
+        self.outputs = [self.vr[n] for n in ("u", "solve_time", "iterations")]
+        self.sample_period = 0.1
+
+    def step(self, t: float, inputs: dict) -> dict:
+        self.fmu.setReal(self.inputs, [inputs["v"], inputs["v_ref"], inputs["theta"], inputs["s"]])
+        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=self.sample_period)
+        u, solve_time, iterations = self.fmu.getReal(self.outputs)
+        return {"u": u, "solve_time": solve_time, "iterations": iterations}
+
+    def close(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+def closed_loop(ny: int, variant: str, duration: float = 100.0, folder: str | None = None):
     """Per-step wall times [s], OSQP-reported solve times [s], iterations and the speed trace."""
+    if variant == "native":
+        mpc = NativeFMU(ny, folder)
+        try:
+            return _loop(mpc, duration)
+        finally:
+            mpc.close()
     params = {"ny": ny, "linearisation": "fixed"} if variant == "osqp-fixlin" else {"ny": ny}
     mpc = controllers.create("longitudinal_mpc", params)
     if variant == "osqp-unfused":
@@ -192,6 +237,10 @@ def closed_loop(ny: int, variant: str, duration: float = 100.0):
         mpc._qp = SetupEachStep(mpc._qp)
     elif variant == "cvxpy":
         mpc._qp = CvxpyBackend(mpc._qp, mpc.config.eps_abs)
+    return _loop(mpc, duration)
+
+
+def _loop(mpc, duration: float):
     plant = VehicleParameters()
     Ts, v = mpc.sample_period, 20.0
     wall, solve, iters, speeds = [], [], [], []
@@ -209,7 +258,10 @@ def closed_loop(ny: int, variant: str, duration: float = 100.0):
 
 
 def longitudinal_main(args) -> None:
-    variants = ["osqp", "osqp-unfused", "osqp-fixlin", "osqp-setup", "cvxpy"]
+    import tempfile
+
+    variants = ["osqp", "osqp-unfused", "osqp-fixlin", "osqp-setup", "cvxpy", "native"]
+    folder = tempfile.mkdtemp(prefix="cosim-bench-native-")
     print(f"python {platform.python_version()}, osqp {osqp.__version__}, {platform.machine()}, "
           f"{round(args.duration / 0.1)} steps per run, times in microseconds per controller step")
     header = f"{'ny':>3} {'variant':<12} {'median':>8} {'p99':>8} {'x osqp':>7} {'osqp solve':>10} {'iter med':>8} {'max |dv|':>9}"
@@ -217,13 +269,41 @@ def longitudinal_main(args) -> None:
     print(header)
     print("-" * len(header))
     for ny in args.ny:
-        results = {name: closed_loop(ny, name, args.duration) for name in variants}
+        results = {name: closed_loop(ny, name, args.duration, folder) for name in variants}
         base = np.median(results["osqp"][0])
         for name in variants:
             wall, solve, iters, speeds = results[name]
             deviation = np.max(np.abs(speeds - results["osqp"][3]))
             print(f"{ny:>3} {name:<12} {np.median(wall) * 1e6:8.0f} {np.percentile(wall, 99) * 1e6:8.0f} "
                   f"{np.median(wall) / base:7.2f} {np.median(solve) * 1e6:10.1f} {np.median(iters):8.0f} {deviation:9.1e}")
+    print()
+    print("native FMU stepped by the C host (fmus/host/cosim_host.c, no Python in the loop), against the")
+    print("VehicleLongitudinal FMU on a constant road (v_ref 25 m/s, theta 0.05 rad, s 0.3), 1000 steps:")
+    print(f"{'ny':>3} {'doStep median':>14} {'p99':>8} {'x osqp (Python)':>16}")
+    for ny in args.ny:
+        steps = host_steps(ny, folder, args.duration)
+        python = np.median(closed_loop(ny, "osqp", args.duration)[0])
+        print(f"{ny:>3} {np.median(steps) * 1e6:14.1f} {np.percentile(steps, 99) * 1e6:8.1f} "
+              f"{np.median(steps) / python:16.2f}")
+
+
+def host_steps(ny: int, folder: str, duration: float) -> np.ndarray:
+    """Wall times [s] of the native controller FMU's fmi2DoStep in the C host."""
+    from pathlib import Path
+
+    from cosim.export.host_run import run_in_host
+    from cosim.fmubuild import build_all
+    from cosim.scenario import parse_run_text
+    from cosim.system import build_system
+
+    plant = next(r.path for r in build_all(["VehicleLongitudinal"]) if r.fmi_version == 2)
+    mpc = Path(folder) / f"lmpc_{ny}.fmu"
+    text = (f"time: {{start: 0.0, stop: {duration}, step: 0.1}}\nalgorithm: jacobi\nparticipants:\n"
+            f"  plant: {{fmu: '{plant}', parameters: {{v0: 20.0, theta: 0.05, s: 0.3}}}}\n"
+            f"  mpc: {{fmu: '{mpc}', parameters: {{v_ref: 25.0, theta: 0.05, s: 0.3}}}}\n"
+            f"connections:\n  - {{from: plant.v, to: mpc.v}}\n  - {{from: mpc.u, to: plant.u}}\nrecord: [mpc.u]\n")
+    frame = run_in_host(build_system(parse_run_text(text, "host.yaml")), "native", timing=("mpc",))
+    return frame["mpc.doStep_seconds"].to_numpy()[1:]
 
 
 

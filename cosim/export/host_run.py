@@ -39,8 +39,9 @@ def _real(variable, where: str) -> None:
         raise HostRunError(f"{where}: the C host exchanges Real variables only, this one is {variable.type}")
 
 
-def write_plan(system, folder: Path) -> HostPlan:
-    """Unpack the system's FMUs into ``folder`` and write ``folder/plan.txt``."""
+def write_plan(system, folder: Path, timing: tuple[str, ...] = ()) -> HostPlan:
+    """Unpack the system's FMUs into ``folder`` and write ``folder/plan.txt``; ``timing`` names the
+    participants whose ``fmi2DoStep`` wall time [s] is recorded as column ``<name>.doStep_seconds``."""
     from cosim.participants.fmu import FMUParticipant
     from cosim.participants.fmu_archive import safe_extract
 
@@ -89,13 +90,18 @@ def write_plan(system, folder: Path) -> HostPlan:
         columns.append(signal)
         lines.append(f"record {participant_name.replace('.', '_')} "
                      f"{participant.info.value_references[variable_name]} {signal}")
+    for name in timing:
+        if name not in system.participants:
+            raise HostRunError(f"timing: no participant named '{name}'")
+        columns.append(f"{name}.doStep_seconds")
+        lines.append(f"timing {name.replace('.', '_')} {name}.doStep_seconds")
     plan = Path(folder) / "plan.txt"
     plan.write_text("\n".join(lines) + "\n")
     return HostPlan(plan, columns)
 
 
 def run_in_host(system, platform: str = "native", source_dir: Path | None = None,
-                build_dir: Path | None = None, timeout: float = 600.0) -> pd.DataFrame:
+                build_dir: Path | None = None, timeout: float = 600.0, timing: tuple[str, ...] = ()) -> pd.DataFrame:
     """The results of ``system`` run by the C host built for ``platform`` (a platform tuple or
     ``native``): ``time`` and the recorded Real outputs, one row per communication point."""
     from cosim.fmubuild import default_source_dir
@@ -109,7 +115,7 @@ def run_in_host(system, platform: str = "native", source_dir: Path | None = None
     build_dir = Path(build_dir) if build_dir else source_dir / "build"
     executable = build_host(target[0], source_dir, build_dir)
     with tempfile.TemporaryDirectory(prefix="cosim-host-") as tmp:
-        plan = write_plan(system, Path(tmp))
+        plan = write_plan(system, Path(tmp), timing)
         out = Path(tmp) / "results.csv"
         command = [*host_command(target[0], executable), str(plan.path), str(out)]
         done = subprocess.run(command, capture_output=True, text=True, timeout=timeout, env=host_environment())

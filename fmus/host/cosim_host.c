@@ -19,12 +19,16 @@
  *     boolean NAME VR 0|1                         a Boolean start value
  *     connect NAME VR NAME VR SCALE OFFSET        Real output -> Real input, u = SCALE y + OFFSET
  *     record NAME VR COLUMN                       a Real variable as a column of OUT.csv
+ *     timing NAME COLUMN                          the wall time of NAME's fmi2DoStep [s] as a column
  *
  * Initialisation follows cosim's: start values, fmi2SetupExperiment (start, stop), initialisation
  * mode, as many rounds of the connections as there are FMUs, fmi2ExitInitializationMode.
  * Exit code 0 on success; 1 with a message naming the FMU, the call and the time on any error.
  */
 
+#if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
+#define _POSIX_C_SOURCE 200112L /* clock_gettime under -std=c99 */
+#endif
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -41,8 +45,20 @@ typedef HMODULE Library;
 static Library open_library(const char *path) { return LoadLibraryA(path); }
 static void *library_symbol(Library lib, const char *name) { return (void *)GetProcAddress(lib, name); }
 static void close_library(Library lib) { FreeLibrary(lib); }
+static double wall_seconds(void) {
+    LARGE_INTEGER count, frequency;
+    QueryPerformanceCounter(&count);
+    QueryPerformanceFrequency(&frequency);
+    return (double)count.QuadPart / (double)frequency.QuadPart;
+}
 #else
 #include <dlfcn.h>
+#include <time.h>
+static double wall_seconds(void) {
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+}
 typedef void *Library;
 static Library open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
 static void *library_symbol(Library lib, const char *name) { return dlsym(lib, name); }
@@ -86,7 +102,7 @@ typedef struct {
 
 typedef struct { int fmu; fmi2ValueReference vr; char kind; double value; } StartValue;
 typedef struct { int from; fmi2ValueReference out; int to; fmi2ValueReference in; double scale, offset; } Connection;
-typedef struct { int fmu; fmi2ValueReference vr; char column[128]; } Column;
+typedef struct { int fmu; fmi2ValueReference vr; char column[128]; int timing; } Column;
 
 static Fmu fmus[MAX_FMUS];
 static int n_fmus;
@@ -98,6 +114,7 @@ static Column columns[MAX_ITEMS];
 static int n_columns;
 static long long start_ns, stop_ns, step_ns = -1;
 static double current_time;
+static double step_seconds[MAX_FMUS]; /* wall time of each FMU's last fmi2DoStep */
 
 /* t_k = ticks / 10^9, correctly rounded, as cosim.master.time.to_seconds */
 static double seconds(long long ticks) { return (double)ticks / 1e9; }
@@ -213,6 +230,12 @@ static void read_plan(const char *path) {
                 fail("plan line %d: expected 'connect NAME VR NAME VR SCALE OFFSET'", line);
             connections[n_connections] = (Connection){fmu_index(a, line), vr, fmu_index(b, line), vr2, scale, offset};
             n_connections++;
+        } else if (strcmp(word, "timing") == 0) {
+            if (sscanf(text, "%*s %1023s %127s", a, c) != 2) fail("plan line %d: expected 'timing NAME COLUMN'", line);
+            columns[n_columns].fmu = fmu_index(a, line);
+            columns[n_columns].timing = 1;
+            strcpy(columns[n_columns].column, c);
+            n_columns++;
         } else if (strcmp(word, "record") == 0) {
             if (sscanf(text, "%*s %1023s %u %127s", a, &vr, c) != 3)
                 fail("plan line %d: expected 'record NAME VR COLUMN'", line);
@@ -253,6 +276,10 @@ static void record_row(FILE *out) {
     for (int i = 0; i < n_columns; i++) {
         double y;
         Fmu *fmu = &fmus[columns[i].fmu];
+        if (columns[i].timing) {
+            fprintf(out, ",%.9g", step_seconds[columns[i].fmu]);
+            continue;
+        }
         check(fmu, "fmi2GetReal", fmu->get_real(fmu->component, &columns[i].vr, 1, &y));
         fprintf(out, ",%.17g", y);
     }
@@ -312,8 +339,11 @@ int main(int argc, char **argv) {
         current_time = t;
         read_outputs();
         write_inputs();
-        for (int i = 0; i < n_fmus; i++)
+        for (int i = 0; i < n_fmus; i++) {
+            double started = wall_seconds();
             check(&fmus[i], "fmi2DoStep", fmus[i].do_step(fmus[i].component, t, h, fmi2True));
+            step_seconds[i] = wall_seconds() - started;
+        }
         current_time = seconds(start_ns + (k + 1) * step_ns);
         record_row(out);
     }
