@@ -8,12 +8,16 @@ longitudinal MPC and the 100 s road, 1000 communication steps of 0.1 s. It is ex
 * in cosim from the .ssp (the controller and the road as pythonfmu FMUs through fmpy);
 * in Ecos (``ecospy``, ``EcosSimulation(ssp_path=...)``), reading plant.v and mpc.u every step;
 * in libcosim (``libcosimpy``, ``CosimExecution.from_ssp_file``), the same signals through a
-  last-value observer.
+  last-value observer;
+* the same four with the **native** controller FMU (``cosim export-controller``: the MPC in C with
+  OSQP's generated solver) in place of the Python controller: in cosim from a YAML whose ``mpc``
+  participant is that FMU, and from its .ssp in cosim, Ecos and libcosim (the road stays a
+  pythonfmu table FMU).
 
 Timed: load + initialisation + 1000 steps + termination (each importer builds its own
 instances), best and median of ``--repeat`` runs. In every run the MPC's OSQP solves dominate
-(about 0.2 ms a step); the rest is each master's overhead plus, for the FMU variants, pythonfmu's
-FMI <-> Python crossing.
+with the Python controller (about 14 us of a 120 us step measured by bench/mpc_solve.py); the rest
+is each master's overhead plus, for the FMU variants, pythonfmu's FMI <-> Python crossing.
 
 Run: ``python bench/exchange.py [--repeat 5]``
 """
@@ -55,6 +59,39 @@ def cosim_ssp(ssp: Path, algorithm: str):
     return run
 
 
+def native_yaml(folder: Path) -> Path:
+    """paper1_adaptive.yaml with the mpc participant swapped for the native controller FMU."""
+    import yaml
+
+    from cosim.export.native_controller import build_native_controller
+
+    fmu = build_native_controller("longitudinal_mpc", folder / "lmpc.fmu")
+    data = yaml.safe_load(YAML.read_text())
+    parameters = {k: v for k, v in data["participants"]["mpc"]["parameters"].items() if k not in ("ny", "nu")}
+    data["participants"]["mpc"] = {"fmu": str(fmu), "parameters": parameters}
+    data["participants"]["plant"]["fmu"] = str((YAML.parent / data["participants"]["plant"]["fmu"]).resolve())
+    for signal in data["participants"]["road"]["source"].values():
+        signal["file"] = str(YAML.parent / signal["file"])
+    echoes = {"mpc.v_ref": "mpc.v_ref_out", "mpc.theta": "mpc.theta_out", "mpc.s": "mpc.s_out"}
+    data["record"] = [echoes.get(r, r) for r in data["record"]]
+    for key in ("metrics", "output"):
+        data.pop(key, None)
+    path = folder / "paper1_native.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def cosim_native_yaml(path: Path, algorithm: str):
+    from cosim.runner import run_system
+    from cosim.system import load_run_system
+
+    def run():
+        result = run_system(load_run_system(path, algorithm=algorithm))
+        assert result.ok, result.error
+        return result.frame["plant.v"].to_numpy()[1:]
+    return run
+
+
 def ecos(ssp: Path):
     from cosim.export.external import run_in_ecos
 
@@ -78,7 +115,10 @@ def main() -> None:
     from cosim.fmubuild import build_all
 
     build_all()
-    ssp = export_ssp(YAML, Path(tempfile.mkdtemp(prefix="bench-exchange-")) / "paper1.ssp").path
+    folder = Path(tempfile.mkdtemp(prefix="bench-exchange-"))
+    ssp = export_ssp(YAML, folder / "paper1.ssp").path
+    native = native_yaml(folder)
+    native_ssp = export_ssp(native, folder / "paper1_native.ssp").path
     cases = [
         ("cosim", "YAML, Python controller + source, gauss-seidel", cosim_yaml("gauss-seidel")),
         ("cosim", "YAML, Python controller + source, jacobi", cosim_yaml("jacobi")),
@@ -86,6 +126,10 @@ def main() -> None:
         ("cosim", ".ssp, controller FMU + table FMU, jacobi", cosim_ssp(ssp, "jacobi")),
         ("Ecos", ".ssp, controller FMU + table FMU (Jacobi)", ecos(ssp)),
         ("libcosim", ".ssp, controller FMU + table FMU (Jacobi)", libcosim(ssp)),
+        ("cosim", "YAML, native controller FMU + source, jacobi", cosim_native_yaml(native, "jacobi")),
+        ("cosim", ".ssp, native controller FMU + table FMU, jacobi", cosim_ssp(native_ssp, "jacobi")),
+        ("Ecos", ".ssp, native controller FMU + table FMU (Jacobi)", ecos(native_ssp)),
+        ("libcosim", ".ssp, native controller FMU + table FMU (Jacobi)", libcosim(native_ssp)),
     ]
     reference = cosim_yaml("jacobi")()
     rows = []

@@ -389,3 +389,21 @@ def test_the_c_host_runs_the_controller_and_plant_without_python(cross_built, pl
     for signal in ("mpc.u", "plant.v"):
         error = np.abs(result[signal].to_numpy() - reference[signal].to_numpy())
         assert error.max() <= U_TOLERANCE, (platform, signal, float(error.max()))
+
+
+def test_the_cross_built_controller_gives_the_native_builds_numbers(cross_built):
+    """The Windows and aarch64 Linux builds under wine and qemu against the native Linux build,
+    all in the C host (measured: bit for bit; allowed 1e-12)."""
+    from cosim.export.host_run import run_in_host
+
+    require_program("wine", "wine")
+    require_program("qemu-aarch64", "qemu-user libc6:arm64")
+    folder, mpc, plant = cross_built
+    text = CONSTANT_ROAD.format(stop=20.0, plant=plant, mpc=f'{{fmu: "{mpc}", parameters: '
+                                                            f'{{v_ref: 25.0, theta: 0.05, s: 0.3}}}}')
+    runs = {p: run_in_host(build_system(parse_run_text(text, "host.yaml")), p, build_dir=folder)
+            for p in ("native", "aarch64-linux", "x86_64-windows")}
+    for platform in ("aarch64-linux", "x86_64-windows"):
+        for signal in ("mpc.u", "plant.v"):
+            error = np.abs(runs[platform][signal].to_numpy() - runs["native"][signal].to_numpy())
+            assert error.max() <= 1e-12, (platform, signal, float(error.max()))
