@@ -233,6 +233,10 @@ def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, model
     third_party = tuple(f.name for f in extra if f.suffix == ".c")
     sources = (f"fmi{fmi_version}Functions.c", "fmu_core.c", "variables.c", "model.c", *third_party)
     files: dict[str, bytes] = {f"sources/{f.name}": _read(f) for f in extra}
+    documentation = model_dir / "documentation"
+    if documentation.is_dir():  # e.g. the licences of third-party code (FMI 3: documentation/licenses/)
+        files.update({f"documentation/{f.relative_to(documentation).as_posix()}": _read(f)
+                      for f in sorted(documentation.rglob("*")) if f.is_file()})
     for name in (f"fmi{fmi_version}Functions.c", "fmu_core.c", *FRAMEWORK_HEADERS):
         files[f"sources/{name}"] = _read(framework / name)
     files["sources/model.c"] = _read(model_dir / "model.c")

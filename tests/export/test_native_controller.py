@@ -130,6 +130,9 @@ def test_the_fmu_declares_what_it_is(native_mpc):
         assert cs.get("canBeInstantiatedOnlyOncePerProcess") == "true" and cs.get(state) == "false"
         assert "Fixed at export: ny = 20, nu = 5" in root.get("description")
         assert any(n.endswith("lmpc_workspace.c") for n in names) and "sources/model.c" in names
+        assert "documentation/licenses/OSQP-LICENSE.txt" in names  # Apache-2.0 code inside
+        licence = zipfile.ZipFile(fmu).read("documentation/licenses/OSQP-LICENSE.txt").decode()
+        assert "Apache License" in licence
     root = etree.fromstring(zipfile.ZipFile(native_mpc[2]).read("modelDescription.xml"))
     variables = {v.get("name"): v for v in root.iter("ScalarVariable")}
     for name, unit in (("m", "kg"), ("sample_period", "s"), ("u_max", "m/s2"), ("v_eps", "m/s")):
