@@ -124,7 +124,8 @@ def _cmd_crosscheck(args: argparse.Namespace) -> int:
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from cosim.export.ssp import export_ssp
 
-    report = export_ssp(args.file, args.out, _overrides(args.set), flat=args.flat)  # warnings are logged
+    report = export_ssp(args.file, args.out, _overrides(args.set), flat=args.flat,  # warnings are logged
+                        native_controllers=args.native_controllers, platforms=args.platforms)
     print(f"{report.path}: {len(report.components)} components "
           f"({', '.join(f'{k} <- {v}' for k, v in report.components.items())})")
     renamed = {k: v for k, v in report.signal_map.items() if k != v}
@@ -382,6 +383,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flat", action="store_true",
                    help="one flat system with Real/Integer/Boolean/String connectors, as libcosim and Ecos read "
                         "it (nested systems become components named a_b_c; Enumeration/Binary connections refused)")
+    p.add_argument("--native-controllers", action="store_true",
+                   help="controllers with a native form as native FMUs (C, no Python needed by the importer)")
+    p.add_argument("--platforms", default="native", metavar="native|all|LIST",
+                   help="rebuild cosim's plant FMUs and native controllers for these platforms (as build-fmus)")
     p.set_defaults(func=_cmd_export_ssp)
 
     p = sub.add_parser(

@@ -188,7 +188,8 @@ def _connector_class():
 
 
 def export_ssp(run_file: Path | str, out: Path | str,
-               overrides: Mapping[str, Mapping[str, Any]] | None = None, flat: bool = False) -> ExportReport:
+               overrides: Mapping[str, Mapping[str, Any]] | None = None, flat: bool = False,
+               native_controllers: bool = False, platforms: str = "native") -> ExportReport:
     """Write the run file ``run_file`` (with ``overrides``) as the SSP archive ``out``.
 
     ``flat`` writes what libcosim and Ecos read (both read one system of components and only
@@ -197,6 +198,13 @@ def export_ssp(run_file: Path | str, out: Path | str,
     (``mid.inner.b`` -> ``mid_inner_b``), a system's inputs as a table FMU component, its outputs
     (aliases) left out with a warning, unconnected Enumeration / Binary connectors left out and a
     connected one refused by name. Without ``flat`` the SSD keeps nested systems and every type.
+
+    ``native_controllers`` writes each controller participant that has a native form
+    (:mod:`cosim.export.native_controller`) as its own native FMU, with the participant's
+    parameters as start values (no Python needed on the importing side); the others stay
+    pythonfmu FMUs. ``platforms`` (``native``, ``all`` or a list, as ``cosim build-fmus``)
+    rebuilds cosim's own plant FMUs and the native controllers for those platforms; another
+    tool's FMU is copied with the binaries it has.
     """
     try:
         import pyssp_standard  # noqa: F401
@@ -210,7 +218,7 @@ def export_ssp(run_file: Path | str, out: Path | str,
         raise SSPExportError(f"the output file must end in .ssp, got {out}")
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-export-") as tmp:
         root = Path(tmp)
-        report = _write_tree(system, root, out, flat)
+        report = _write_tree(system, root, out, flat, native_controllers, platforms)
         out.parent.mkdir(parents=True, exist_ok=True)
         partial = out.with_name(out.name + ".part")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
@@ -244,12 +252,26 @@ def _flat_refusals(system) -> None:
                                  f"connector); export without --flat for other importers")
 
 
-def _write_tree(system, root: Path, out: Path, flat: bool = False) -> ExportReport:
+def _own_plant(fmu: Path, platforms: str, build_dir: Path) -> Path | None:
+    """``fmu`` rebuilt for ``platforms`` if it is one of cosim's plant FMUs (fmus/build/), else None."""
+    from cosim.fmubuild import available_models, build_all, default_source_dir
+
+    stem = fmu.stem.removesuffix("-fmi3")
+    ours = fmu.resolve().parent == (default_source_dir() / "build").resolve() and stem in available_models()
+    if not ours:
+        return None
+    version = 3 if fmu.stem.endswith("-fmi3") else 2
+    return next(r.path for r in build_all([stem], build_dir=build_dir, platforms=platforms) if r.fmi_version == version)
+
+
+def _write_tree(system, root: Path, out: Path, flat: bool = False, native_controllers: bool = False,
+                platforms: str = "native") -> ExportReport:
     from pyssp_standard.common_content_ssc import Annotation
     from pyssp_standard.ssd import SSD, Component, DefaultExperiment, ParameterBinding
     from pyssp_standard.ssd import System as SSDSystem
     from pyssp_standard.unit import BaseUnit, Unit
 
+    from cosim.export import native_controller
     from cosim.export.controller_fmu import build_controller_fmu, controller_interface
     from cosim.export.table_fmu import build_table_fmu
     from cosim.participants.controller import ControllerParticipant
@@ -303,13 +325,25 @@ def _write_tree(system, root: Path, out: Path, flat: bool = False) -> ExportRepo
             source = names.get(("fmu", fmu))
             if source is None:
                 source = names.allocate(fmu.name, ("fmu", fmu))
-                shutil.copy2(fmu, resources / source)
-                _warn_single_platform(fmu, report)
+                rebuilt = _own_plant(fmu, platforms, root / ".build") if platforms != "native" else None
+                if platforms != "native" and rebuilt is None:
+                    report.warnings.append(f"{fmu.name} is not one of cosim's plants: copied with the binaries it has")
+                shutil.copy2(rebuilt or fmu, resources / source)
+                _warn_single_platform(rebuilt or fmu, report)
             variables = participant.info.variables
             if participant.interface == "model-exchange":
                 implementations[element] = "ModelExchange"
             for key, value in participant.start_values.items():  # enumeration item names as values
                 parameters.append((key, *_fmi_value(variables[key].type, value)))
+        elif (isinstance(participant, ControllerParticipant) and native_controllers
+              and participant.registered_name in native_controller.NATIVE):
+            # A native FMU per participant: its horizons are fixed at export, so every parameter
+            # is baked in as a start value (no .ssv).
+            registered = participant.registered_name
+            source = names.allocate(f"{element}.fmu", ("native", name))
+            native_controller.build_native_controller(registered, resources / source, pspec.parameters,
+                                                      platforms=platforms)
+            outputs = controller_interface(registered).output_map()
         elif isinstance(participant, ControllerParticipant):
             registered = participant.registered_name
             interface = controller_interface(registered)

@@ -370,22 +370,29 @@ def _compile(t: _Target, cc: str, stage: Path, output: Path, target: Platform | 
         compiler, where = zig_command(target, CFLAGS, output), f"zig for {target.name}"
         third_party_compiler = [c for c in zig_command(target, THIRD_PARTY_CFLAGS, output)
                                 if not c.startswith("-Wl,")]
-    objects = []
-    for index, name in enumerate(t.third_party):
-        obj = output.parent / f".{output.stem}-{index}.o"
-        _run_compiler(t, [*third_party_compiler, "-c", "-I", str(sources_dir), str(sources_dir / name), "-o", str(obj)],
-                      sources_dir, where)
-        objects.append(str(obj))
+    objects: list[str] = []
+    if t.third_party:  # compiled to objects in their own folder: in one run by cc, file by file by zig
+        object_dir = output.parent / f".{output.stem}-objects"
+        object_dir.mkdir()
+        objects = [str(object_dir / f"{Path(name).stem}.o") for name in t.third_party]
+        if native:
+            _run_compiler(t, [*third_party_compiler, "-c", "-I", str(sources_dir),
+                              *(str(sources_dir / name) for name in t.third_party)], sources_dir, where, cwd=object_dir)
+        else:  # zig cc writes only the first object of several -c files: one run per file, two at a time
+            commands = [[*third_party_compiler, "-c", "-I", str(sources_dir), str(sources_dir / name), "-o", obj]
+                        for name, obj in zip(t.third_party, objects)]
+            with ThreadPoolExecutor(max_workers=2) as pool:
+                list(pool.map(lambda command: _run_compiler(t, command, sources_dir, where), commands))
     own = [s for s in t.sources if s not in t.third_party]
     _run_compiler(t, [*compiler, "-I", str(sources_dir), *(str(sources_dir / s) for s in own), *objects,
                       "-o", str(output), *LIBS], sources_dir, where)
-    for obj in objects:
-        Path(obj).unlink(missing_ok=True)
+    if objects:
+        shutil.rmtree(Path(objects[0]).parent)
 
 
-def _run_compiler(t: _Target, command: list[str], sources_dir: Path, where: str) -> None:
+def _run_compiler(t: _Target, command: list[str], sources_dir: Path, where: str, cwd: Path | None = None) -> None:
     try:
-        result = subprocess.run(command, capture_output=True, text=True, timeout=600)
+        result = subprocess.run(command, capture_output=True, text=True, timeout=600, cwd=cwd)
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise FMUBuildError(f"{t.path.name}: cannot run {where}: {exc}") from exc
     if result.returncode != 0:

@@ -410,3 +410,30 @@ def test_the_cross_built_controller_gives_the_native_builds_numbers(cross_built)
         for signal in ("mpc.u", "plant.v"):
             error = np.abs(runs[platform][signal].to_numpy() - runs["native"][signal].to_numpy())
             assert error.max() <= 1e-12, (platform, signal, float(error.max()))
+
+
+def test_export_ssp_with_native_controllers_for_every_platform(cross_built, tmp_path):
+    """`cosim export-ssp --native-controllers --platforms all`: the controller participant becomes a
+    native FMU with its parameters baked in, cosim's plant is rebuilt for all five platforms, and
+    the archive runs in libcosim and back in cosim as the Python controller does."""
+    require_module("libcosimpy", "the libcosim run of the archive")
+    from cosim.export.external import run_in_libcosim
+    from cosim.fmubuild.binaries import fmu_binaries
+    from cosim.system import load_run_system
+
+    scenario = SCENARIOS / "paper1_adaptive.yaml"
+    out = tmp_path / "paper1_native.ssp"
+    assert main(["export-ssp", str(scenario), str(out), "--native-controllers", "--platforms", "all"]) == 0
+    with zipfile.ZipFile(out) as archive:
+        archive.extractall(tmp_path / "unpacked")
+    resources = tmp_path / "unpacked" / "resources"
+    assert set(fmu_binaries(resources / "VehicleLongitudinal.fmu")) == {"linux64", "aarch64-linux", "win64", "darwin64"}
+    assert set(fmu_binaries(resources / "mpc.fmu")) == {"linux64", "aarch64-linux", "win64", "darwin64"}
+    md = etree.fromstring(zipfile.ZipFile(resources / "mpc.fmu").read("modelDescription.xml"))
+    assert md.get("generationTool").startswith("cosim.fmubuild") and not (resources / "mpc.ssv").exists()
+    reference = _run(python_run_file("paper1_adaptive.yaml"), "paper1_adaptive.yaml")
+    libcosim = run_in_libcosim(out, ["mpc.u", "plant.v"])
+    _compare(libcosim.values, reference)
+    again = run_system(load_run_system(out, algorithm="jacobi"))
+    assert again.ok, again.error
+    assert np.abs(again.frame["mpc.u"].to_numpy() - reference["mpc.u"].to_numpy()).max() <= U_TOLERANCE
