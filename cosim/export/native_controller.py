@@ -1,8 +1,9 @@
 """Native controller FMUs: the MPC in C, its QP solver from OSQP's code generation.
 
-``cosim export-controller longitudinal_mpc OUT.fmu [--set NAME=VALUE ...]`` writes an FMI 2.0 (and,
-with ``--fmi 3``, 3.0) Co-Simulation FMU that needs nothing on the importing side: no Python, no
-cosim. It is built from
+``cosim export-controller longitudinal_mpc|lateral_mpc OUT.fmu [--set NAME=VALUE ...]`` writes an
+FMI 2.0 (and, with ``--fmi 3``, 3.0) Co-Simulation FMU that needs nothing on the importing side:
+no Python, no cosim. The lateral MPC's tables per operating speed are described in
+:mod:`cosim.export.native_lateral`; the longitudinal MPC's FMU is built from
 
 * ``fmus/controllers/LongitudinalMPC/model.yaml`` (the variables; start values from the export's
   parameters) and ``model.c`` (the controller in C, on the FMU framework of ``fmus/framework/``);
@@ -15,7 +16,7 @@ cosim. It is built from
 Structural parameters (``ny``, ``nu``, the policy tables) are fixed at export time and named in the
 FMU's description; everything else is an FMU parameter with its unit. A configuration the C code
 does not implement (``cost_form: paper``, an input delay, an actuator lag, polishing) is refused by
-name: export it with ``--python``. The lateral MPC has no native form yet and is refused the same way.
+name: export it with ``--python``; so is a controller without a native form (``pi_speed``).
 """
 
 from __future__ import annotations
@@ -32,8 +33,10 @@ import yaml
 
 from cosim.errors import CosimError
 
-NATIVE = {"longitudinal_mpc": "LongitudinalMPC"}
-OSQP_PREFIX = "lmpc_"
+NATIVE = {"longitudinal_mpc": "LongitudinalMPC", "lateral_mpc": "LateralMPC"}
+PREFIXES = {"longitudinal_mpc": "lmpc_", "lateral_mpc": "lat_"}  # of OSQP's generated names
+OSQP_PREFIX = PREFIXES["longitudinal_mpc"]
+EXPORT_ONLY = {"lateral_mpc": ("vx_grid",)}  # export settings that are no controller parameter
 PRIORITY_CODES = {"LS": 0, "IM": 1, "VR": 2}
 
 
@@ -44,6 +47,12 @@ class NativeExportError(CosimError):
 def native_controllers() -> list[str]:
     """The registered controllers that export as native FMUs."""
     return sorted(NATIVE)
+
+
+def _split(name: str, parameters: Mapping[str, Any]) -> tuple[dict, dict]:
+    """(controller parameters, export-only settings such as the lateral MPC's ``vx_grid``)."""
+    export = {k: v for k, v in parameters.items() if k in EXPORT_ONLY.get(name, ())}
+    return {k: v for k, v in parameters.items() if k not in export}, export
 
 
 def _config(name: str, parameters: Mapping[str, Any]):
@@ -62,6 +71,14 @@ def _config(name: str, parameters: Mapping[str, Any]):
 
 
 def _check_native(name: str, config) -> None:
+    if name == "lateral_mpc":
+        from cosim.export import native_lateral
+
+        refused = native_lateral.refusals(config)
+        if refused:
+            raise NativeExportError(f"controller '{name}': the native FMU cannot do {', '.join(refused)}. "
+                                    f"Export it with --python")
+        return
     refusals = []
     if config.cost_form != "corrected":
         refusals.append("cost_form 'paper' (the paper's literal eq 9)")
@@ -117,13 +134,13 @@ def _config_header(config) -> str:
     return "\n".join(lines)
 
 
-def _codegen(controller, folder: Path) -> None:
+def _codegen(controller, folder: Path, prefix: str = OSQP_PREFIX) -> None:
     """OSQP's generated solver for the controller's QP, flattened into ``folder``."""
     import osqp
 
     solver = controller._qp._osqp  # the OSQP object the Python controller set up
     with tempfile.TemporaryDirectory(prefix="cosim-osqp-") as tmp:
-        solver.codegen(tmp, parameters="matrices", extension_name=None, prefix=OSQP_PREFIX, force_rewrite=True,
+        solver.codegen(tmp, parameters="matrices", extension_name=None, prefix=prefix, force_rewrite=True,
                        printing_enable=False, profiling_enable=False, interrupt_enable=False)
         generated = Path(tmp)
         for path in sorted(generated.rglob("*")):
@@ -138,9 +155,8 @@ def _codegen(controller, folder: Path) -> None:
             target.write_text(text)
 
 
-def _model_yaml(template: Path, config, structural: str) -> str:
+def _model_yaml(template: Path, starts: Mapping[str, Any], structural: str) -> str:
     data = yaml.safe_load(template.read_text())
-    starts = _start_values(config)
     for variable in data["variables"]:
         if variable["name"] in starts:
             variable["start"] = starts[variable["name"]]
@@ -152,20 +168,33 @@ def write_model(name: str, parameters: Mapping[str, Any], folder: Path) -> Path:
     """The model folder of controller ``name``'s native FMU (model.yaml, model.c, sources/)."""
     from cosim.fmubuild import default_source_dir
 
+    parameters, export = _split(name, parameters)
     config, controller = _config(name, parameters)
     _check_native(name, config)
     template = default_source_dir() / "controllers" / NATIVE[name]
     folder = Path(folder)
     sources = folder / "sources"
     sources.mkdir(parents=True, exist_ok=True)
-    structural = (f"Fixed at export: ny = {config.ny}, nu = {config.nu}, grade rows {list(config.grade_rows_deg)} deg "
-                  f"with priorities {list(config.grade_priorities)}, slip rows {list(config.slip_rows)} with "
-                  f"priorities {list(config.slip_priorities)}; solver OSQP (code-generated, rho "
-                  f"{config.qp_settings.rho}, alpha {config.qp_settings.alpha}, scaling {config.qp_settings.scaling}).")
-    (folder / "model.yaml").write_text(_model_yaml(template / "model.yaml", config, structural))
+    if name == "lateral_mpc":
+        from cosim.export import native_lateral
+
+        try:
+            grid = native_lateral.grid_of(config, export.get("vx_grid"))
+        except ValueError as exc:
+            raise NativeExportError(f"controller '{name}': {exc}") from None
+        header, structural = native_lateral.config_header(controller, grid, PREFIXES[name])
+        (sources / "lat_config.h").write_text(header)
+        starts = native_lateral.start_values(config)
+    else:
+        structural = (f"Fixed at export: ny = {config.ny}, nu = {config.nu}, grade rows {list(config.grade_rows_deg)} "
+                      f"deg with priorities {list(config.grade_priorities)}, slip rows {list(config.slip_rows)} with "
+                      f"priorities {list(config.slip_priorities)}; solver OSQP (code-generated, rho "
+                      f"{config.qp_settings.rho}, alpha {config.qp_settings.alpha}, scaling {config.qp_settings.scaling}).")
+        (sources / "mpc_config.h").write_text(_config_header(config))
+        starts = _start_values(config)
+    (folder / "model.yaml").write_text(_model_yaml(template / "model.yaml", starts, structural))
     shutil.copy2(template / "model.c", folder / "model.c")
-    (sources / "mpc_config.h").write_text(_config_header(config))
-    _codegen(controller, sources)
+    _codegen(controller, sources, PREFIXES[name])
     _licences(folder / "documentation" / "licenses")
     return folder
 

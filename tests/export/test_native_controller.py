@@ -154,8 +154,8 @@ def test_export_bakes_start_values_and_refuses_what_it_cannot_build(tmp_path, ca
                              ("polish=true", "not polish = true")):
         assert main(["export-controller", "longitudinal_mpc", str(tmp_path / "x.fmu"), "--set", setting]) == 1
         assert message in capsys.readouterr().err
-    assert main(["export-controller", "lateral_mpc", str(tmp_path / "x.fmu")]) == 1
-    assert "controller 'lateral_mpc' has no native (C) FMU form yet; export it with --python" in capsys.readouterr().err
+    assert main(["export-controller", "pi_speed", str(tmp_path / "x.fmu")]) == 1
+    assert "controller 'pi_speed' has no native (C) FMU form yet; export it with --python" in capsys.readouterr().err
     with pytest.raises(NativeExportError, match="pi_speed"):
         build_native_controller("pi_speed", tmp_path / "x.fmu")
     assert not (tmp_path / "x.fmu").exists()
