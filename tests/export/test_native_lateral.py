@@ -162,3 +162,87 @@ def test_the_cli_exports_the_lateral_mpc_natively(tmp_path):
     root = etree.fromstring(zipfile.ZipFile(out).read("modelDescription.xml"))
     assert "operating speeds [1, 3] m/s" in root.get("description")
     assert main(["export-controller", "lateral_mpc", str(tmp_path / "x.fmu"), "--set", "polish=true"]) == 1
+
+
+_SSP_RUN = """import sys
+sys.modules['cosim'] = None
+sys.modules['controllers'] = None
+import json
+ssp, importer, steps, out = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4]
+values = {"mpc.delta_cmd": [], "plant.Y": []}
+if importer == "libcosim":
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_ssp_file(ssp)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer=observer)
+    where = {}
+    for signal in values:
+        name, variable = signal.split(".")
+        index = execution.slave_index_from_instance_name(name)
+        where[signal] = (index, {v.name.decode(): v.reference for v in execution.slave_variables(index)}[variable])
+    for _ in range(steps):
+        assert execution.step()
+        for signal, (index, ref) in where.items():
+            values[signal].append(observer.last_real_values(slave_index=index, variable_references=[ref])[0])
+else:
+    from ecospy import EcosLib, EcosSimulation
+    EcosLib.set_log_level("err")
+    with EcosSimulation(step_size=0.01, ssp_path=ssp) as sim:
+        assert sim.init(start_time=0.0, parameter_set="default")
+        for _ in range(steps):
+            sim.step()
+            for signal in values:
+                values[signal].append(sim.get_real(signal.replace(".", "::")))
+        sim.terminate()
+json.dump(values, open(out, "w"))
+"""
+
+
+@pytest.mark.parametrize("importer", ["libcosim", "ecos"])
+def test_libcosim_and_ecos_run_the_lateral_fmu_in_a_process_without_cosim(runs, tmp_path, importer):
+    """The 10 m/s lane change as an SSP with the native controller FMU, in libcosim and Ecos in a
+    child process whose cosim and controllers imports are blocked."""
+    import json
+    import subprocess
+    import sys
+
+    from project import require_module
+
+    from cosim.export.ssp import export_ssp
+
+    require_module("libcosimpy" if importer == "libcosim" else "ecospy", f"the {importer} check")
+    _, reference, _, fmu = runs["lane change 10 m/s"]
+    data = _data("paper2_lane_change_car.yaml", None)
+    data["participants"]["mpc"] = {"fmu": str(fmu)}
+    run_file = tmp_path / "lateral.yaml"
+    run_file.write_text(yaml.safe_dump(data))
+    ssp = export_ssp(run_file, tmp_path / "lateral.ssp").path
+    script, out = tmp_path / "child.py", tmp_path / "child.json"
+    script.write_text(_SSP_RUN)
+    steps = len(reference) - 1
+    done = subprocess.run([sys.executable, str(script), str(ssp), importer, str(steps), str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    values = json.loads(out.read_text())
+    for signal, tolerance in (("mpc.delta_cmd", DELTA_TOLERANCE), ("plant.Y", 1e-4)):
+        error = np.abs(np.asarray(values[signal]) - reference[signal].to_numpy()[1:])
+        assert error.max() <= tolerance, (importer, signal, float(error.max()))
+
+
+def test_a_bad_parameter_fails_initialisation_naming_it(runs):
+    from fmpy import simulate_fmu
+    from fmpy.fmi1 import FMICallException
+
+    *_, fmu = runs["lane change 1 m/s"]
+    for start, message in (({"delta_initial": 0.5}, "parameter |delta_initial| (0.5) must be <= delta_max (0.35)"),
+                           ({"target_lane": 0}, "the lane change needs target_lane != start_lane"),
+                           ({"start_lane": 3}, "lanes: start_lane (3), target_lane (1) and obstacle_lane (0) must be "
+                                               "below lanes (2)")):
+        logged = []
+        with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed"):
+            simulate_fmu(str(fmu), start_values=start, stop_time=0.2, output_interval=0.1, debug_logging=True,
+                         logger=lambda env, name, status, category, text: logged.append(text))
+        assert any(message.encode() in text for text in logged), (start, logged)
