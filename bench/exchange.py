@@ -1,4 +1,4 @@
-"""Wall time of the paper-1 closed loop in cosim, in Ecos and in libcosim, measured in one run.
+"""Wall time of the paper-1 and paper-2 closed loops in cosim, Ecos and libcosim, measured in one run.
 
 The loop is ``scenarios/paper1_adaptive.yaml``: the VehicleLongitudinal FMU, the adaptive
 longitudinal MPC and the 100 s road, 1000 communication steps of 0.1 s. It is exported once with
@@ -19,6 +19,10 @@ instances), best and median of ``--repeat`` runs. In every run the MPC's OSQP so
 with the Python controller (about 14 us of a 120 us step measured by bench/mpc_solve.py); the rest
 is each master's overhead plus, for the FMU variants, pythonfmu's FMI <-> Python crossing.
 
+The paper-2 loop is ``scenarios/paper2_lane_change_car.yaml`` (the lateral MPC, the stepper
+actuator and the bicycle FMUs, a constant speed source; 2000 steps of 0.01 s, the MPC sampling every
+0.1 s), run the same ways; its column compares the lateral position ``plant.Y``.
+
 Run: ``python bench/exchange.py [--repeat 5]``
 """
 
@@ -28,80 +32,110 @@ import argparse
 import statistics
 import tempfile
 import time
-from dataclasses import replace
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-YAML = ROOT / "scenarios" / "paper1_adaptive.yaml"
-SIGNALS = ["plant.v", "mpc.u"]
 
 
-def cosim_yaml(algorithm: str):
-    from cosim.runner import run_system
-    from cosim.scenario import load_run
-    from cosim.system import build_system
-
-    def run():
-        result = run_system(build_system(replace(load_run(YAML), algorithm=algorithm)))
-        assert result.ok, result.error
-        return result.frame["plant.v"].to_numpy()[1:]
-    return run
+@dataclass(frozen=True)
+class Loop:
+    name: str
+    yaml: Path
+    controller: str
+    compared: str  # the signal whose largest difference to cosim's Jacobi run is reported
+    signals: tuple[str, ...]
+    echoes: dict
 
 
-def cosim_ssp(ssp: Path, algorithm: str):
-    from cosim.runner import run_system
-    from cosim.system import load_run_system
-
-    def run():
-        result = run_system(load_run_system(ssp, algorithm=algorithm))
-        assert result.ok, result.error
-        return result.frame["plant.v"].to_numpy()[1:]
-    return run
+LOOPS = (
+    Loop("paper-1 closed loop, 1000 steps of 0.1 s", ROOT / "scenarios" / "paper1_adaptive.yaml", "longitudinal_mpc",
+         "plant.v", ("plant.v", "mpc.u"), {"mpc.v_ref": "mpc.v_ref_out", "mpc.theta": "mpc.theta_out",
+                                            "mpc.s": "mpc.s_out"}),
+    Loop("paper-2 lane change at 10 m/s, 2000 steps of 0.01 s", ROOT / "scenarios" / "paper2_lane_change_car.yaml",
+         "lateral_mpc", "plant.Y", ("plant.Y", "mpc.delta_cmd"), {}),
+)
 
 
-def native_yaml(folder: Path) -> Path:
-    """paper1_adaptive.yaml with the mpc participant swapped for the native controller FMU."""
-    import yaml
-
-    from cosim.export.native_controller import build_native_controller
-
-    fmu = build_native_controller("longitudinal_mpc", folder / "lmpc.fmu")
-    data = yaml.safe_load(YAML.read_text())
-    parameters = {k: v for k, v in data["participants"]["mpc"]["parameters"].items() if k not in ("ny", "nu")}
-    data["participants"]["mpc"] = {"fmu": str(fmu), "parameters": parameters}
-    data["participants"]["plant"]["fmu"] = str((YAML.parent / data["participants"]["plant"]["fmu"]).resolve())
-    for signal in data["participants"]["road"]["source"].values():
-        signal["file"] = str(YAML.parent / signal["file"])
-    echoes = {"mpc.v_ref": "mpc.v_ref_out", "mpc.theta": "mpc.theta_out", "mpc.s": "mpc.s_out"}
-    data["record"] = [echoes.get(r, r) for r in data["record"]]
-    for key in ("metrics", "output"):
-        data.pop(key, None)
-    path = folder / "paper1_native.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-def cosim_native_yaml(path: Path, algorithm: str):
+def cosim_run(path: Path, algorithm: str, compared: str):
     from cosim.runner import run_system
     from cosim.system import load_run_system
 
     def run():
         result = run_system(load_run_system(path, algorithm=algorithm))
         assert result.ok, result.error
-        return result.frame["plant.v"].to_numpy()[1:]
+        return result.frame[compared].to_numpy()[1:]
     return run
 
 
-def ecos(ssp: Path):
+def native_yaml(loop: Loop, folder: Path) -> Path:
+    """The loop's run file with the mpc participant swapped for the native controller FMU."""
+    import yaml
+
+    from cosim.export.native_controller import build_native_controller
+
+    data = yaml.safe_load(loop.yaml.read_text())
+    parameters = dict(data["participants"]["mpc"].get("parameters", {}))
+    fmu = build_native_controller(loop.controller, folder / f"{loop.yaml.stem}_mpc.fmu", parameters)
+    data["participants"]["mpc"] = {"fmu": str(fmu)}
+    for participant in data["participants"].values():
+        if "fmu" in participant:
+            participant["fmu"] = str((loop.yaml.parent / participant["fmu"]).resolve())
+        for signal in (participant.get("source") or {}).values():
+            if "file" in signal:
+                signal["file"] = str(loop.yaml.parent / signal["file"])
+    data["record"] = [loop.echoes.get(r, r) for r in data["record"]]
+    for key in ("metrics", "output"):
+        data.pop(key, None)
+    path = folder / f"{loop.yaml.stem}_native.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def ecos(ssp: Path, loop: Loop):
     from cosim.export.external import run_in_ecos
 
-    return lambda: run_in_ecos(ssp, SIGNALS).values["plant.v"]
+    return lambda: run_in_ecos(ssp, list(loop.signals)).values[loop.compared]
 
 
-def libcosim(ssp: Path):
+def libcosim(ssp: Path, loop: Loop):
     from cosim.export.external import run_in_libcosim
 
-    return lambda: run_in_libcosim(ssp, SIGNALS).values["plant.v"]
+    return lambda: run_in_libcosim(ssp, list(loop.signals)).values[loop.compared]
+
+
+def measure(loop: Loop, folder: Path, repeat: int) -> list[tuple]:
+    import numpy as np
+
+    from cosim.export.ssp import export_ssp
+
+    ssp = export_ssp(loop.yaml, folder / f"{loop.yaml.stem}.ssp").path
+    native = native_yaml(loop, folder)
+    native_ssp = export_ssp(native, folder / f"{loop.yaml.stem}_native.ssp").path
+    c = loop.compared
+    cases = [
+        ("cosim", "YAML, Python controller + source, gauss-seidel", cosim_run(loop.yaml, "gauss-seidel", c)),
+        ("cosim", "YAML, Python controller + source, jacobi", cosim_run(loop.yaml, "jacobi", c)),
+        ("cosim", ".ssp, controller FMU + table FMU, gauss-seidel", cosim_run(ssp, "gauss-seidel", c)),
+        ("cosim", ".ssp, controller FMU + table FMU, jacobi", cosim_run(ssp, "jacobi", c)),
+        ("Ecos", ".ssp, controller FMU + table FMU (Jacobi)", ecos(ssp, loop)),
+        ("libcosim", ".ssp, controller FMU + table FMU (Jacobi)", libcosim(ssp, loop)),
+        ("cosim", "YAML, native controller FMU + source, jacobi", cosim_run(native, "jacobi", c)),
+        ("cosim", ".ssp, native controller FMU + table FMU, jacobi", cosim_run(native_ssp, "jacobi", c)),
+        ("Ecos", ".ssp, native controller FMU + table FMU (Jacobi)", ecos(native_ssp, loop)),
+        ("libcosim", ".ssp, native controller FMU + table FMU (Jacobi)", libcosim(native_ssp, loop)),
+    ]
+    reference = cosim_run(loop.yaml, "jacobi", c)()
+    rows = []
+    for master, what, run in cases:
+        run()  # warm-up: imports, first FMU load
+        times = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            values = run()
+            times.append(time.perf_counter() - start)
+        rows.append((master, what, min(times), statistics.median(times), float(np.max(np.abs(values - reference)))))
+    return rows
 
 
 def main() -> None:
@@ -109,44 +143,20 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
 
-    import numpy as np
-
-    from cosim.export.ssp import export_ssp
     from cosim.fmubuild import build_all
 
     build_all()
     folder = Path(tempfile.mkdtemp(prefix="bench-exchange-"))
-    ssp = export_ssp(YAML, folder / "paper1.ssp").path
-    native = native_yaml(folder)
-    native_ssp = export_ssp(native, folder / "paper1_native.ssp").path
-    cases = [
-        ("cosim", "YAML, Python controller + source, gauss-seidel", cosim_yaml("gauss-seidel")),
-        ("cosim", "YAML, Python controller + source, jacobi", cosim_yaml("jacobi")),
-        ("cosim", ".ssp, controller FMU + table FMU, gauss-seidel", cosim_ssp(ssp, "gauss-seidel")),
-        ("cosim", ".ssp, controller FMU + table FMU, jacobi", cosim_ssp(ssp, "jacobi")),
-        ("Ecos", ".ssp, controller FMU + table FMU (Jacobi)", ecos(ssp)),
-        ("libcosim", ".ssp, controller FMU + table FMU (Jacobi)", libcosim(ssp)),
-        ("cosim", "YAML, native controller FMU + source, jacobi", cosim_native_yaml(native, "jacobi")),
-        ("cosim", ".ssp, native controller FMU + table FMU, jacobi", cosim_ssp(native_ssp, "jacobi")),
-        ("Ecos", ".ssp, native controller FMU + table FMU (Jacobi)", ecos(native_ssp)),
-        ("libcosim", ".ssp, native controller FMU + table FMU (Jacobi)", libcosim(native_ssp)),
-    ]
-    reference = cosim_yaml("jacobi")()
-    rows = []
-    for master, what, run in cases:
-        run()  # warm-up: imports, first FMU load
-        times = []
-        for _ in range(args.repeat):
-            start = time.perf_counter()
-            v = run()
-            times.append(time.perf_counter() - start)
-        rows.append((master, what, min(times), statistics.median(times), float(np.max(np.abs(v - reference)))))
-    print(f"paper-1 closed loop, 1000 steps of 0.1 s, best / median of {args.repeat} runs")
-    print()
-    print("| master | run | best [s] | median [s] | per step [ms] | max abs dv vs cosim jacobi [m/s] |")
-    print("|---|---|---|---|---|---|")
-    for master, what, best, median, dv in rows:
-        print(f"| {master} | {what} | {best:.3f} | {median:.3f} | {best:.3f} | {dv:.1e} |")
+    for loop in LOOPS:
+        rows = measure(loop, folder, args.repeat)
+        steps = 1000 if "paper-1" in loop.name else 2000
+        print(f"{loop.name}, best / median of {args.repeat} runs")
+        print()
+        print(f"| master | run | best [s] | median [s] | per step [ms] | max abs d{loop.compared} vs cosim jacobi |")
+        print("|---|---|---|---|---|---|")
+        for master, what, best, median, difference in rows:
+            print(f"| {master} | {what} | {best:.3f} | {median:.3f} | {best / steps * 1e3:.3f} | {difference:.1e} |")
+        print()
 
 
 if __name__ == "__main__":
