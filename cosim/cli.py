@@ -125,13 +125,27 @@ def _cmd_export_ssp(args: argparse.Namespace) -> int:
     from cosim.export.ssp import export_ssp
 
     report = export_ssp(args.file, args.out, _overrides(args.set), flat=args.flat,  # warnings are logged
-                        native_controllers=args.native_controllers, platforms=args.platforms)
+                        native_controllers=args.native_controllers, platforms=_export_platforms(args.platforms))
     print(f"{report.path}: {len(report.components)} components "
           f"({', '.join(f'{k} <- {v}' for k, v in report.components.items())})")
     renamed = {k: v for k, v in report.signal_map.items() if k != v}
     if renamed:
         print(f"  renamed outputs: {', '.join(f'{k} -> {v}' for k, v in renamed.items())}")
     return 0
+
+
+def _export_platforms(requested: str | None) -> str:
+    """What an export builds for: the request, else every platform when the cross compiler and
+    the binary checks are installed (what a partner on another platform needs), else this one."""
+    if requested is not None:
+        return requested
+    import importlib.util
+
+    if importlib.util.find_spec("ziglang") and importlib.util.find_spec("lief"):
+        return "all"
+    print("cosim: binaries for this machine only (pip install ziglang lief, or cosim[cross], for Windows, macOS "
+          "and aarch64 Linux)", file=sys.stderr)
+    return "native"
 
 
 def _cmd_export_controller(args: argparse.Namespace) -> int:
@@ -143,14 +157,15 @@ def _cmd_export_controller(args: argparse.Namespace) -> int:
 
     parameters = parse_assignments(args.set)
     if args.python:
-        if args.fmi != 2 or args.platforms != "native":
+        if args.fmi != 2 or args.platforms not in (None, "native"):
             raise ControllerFMUError("--python writes an FMI 2.0 pythonfmu FMU (its Python half runs anywhere the "
                                      "importer's Python does): --fmi and --platforms apply to native FMUs only")
         path = build_controller_fmu(args.name, args.out, parameters)
     else:
         from cosim.export.native_controller import build_native_controller
 
-        path = build_native_controller(args.name, args.out, parameters, platforms=args.platforms, fmi_version=args.fmi)
+        path = build_native_controller(args.name, args.out, parameters, platforms=_export_platforms(args.platforms),
+                                       fmi_version=args.fmi)
     print(path)
     return 0
 
@@ -385,8 +400,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "it (nested systems become components named a_b_c; Enumeration/Binary connections refused)")
     p.add_argument("--native-controllers", action="store_true",
                    help="controllers with a native form as native FMUs (C, no Python needed by the importer)")
-    p.add_argument("--platforms", default="native", metavar="native|all|LIST",
-                   help="rebuild cosim's plant FMUs and native controllers for these platforms (as build-fmus)")
+    p.add_argument("--platforms", default=None, metavar="native|all|LIST",
+                   help="rebuild cosim's plant FMUs and native controllers for these platforms (as build-fmus; "
+                        "default: all when zig and LIEF are installed, else native)")
     p.set_defaults(func=_cmd_export_ssp)
 
     p = sub.add_parser(
@@ -404,8 +420,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--python", action="store_true",
                    help="a pythonfmu FMU that runs the Python controller (needs Python and cosim where it runs)")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of a native FMU (default 2)")
-    p.add_argument("--platforms", default="native", metavar="native|all|LIST",
-                   help="binaries of a native FMU, as for build-fmus (default: this machine)")
+    p.add_argument("--platforms", default=None, metavar="native|all|LIST",
+                   help="binaries of a native FMU, as for build-fmus (default: all when zig and LIEF are "
+                        "installed, else this machine)")
     p.set_defaults(func=_cmd_export_controller)
 
     p = sub.add_parser(

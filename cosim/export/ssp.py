@@ -252,8 +252,11 @@ def _flat_refusals(system) -> None:
                                  f"connector); export without --flat for other importers")
 
 
-def _own_plant(fmu: Path, platforms: str, build_dir: Path) -> Path | None:
-    """``fmu`` rebuilt for ``platforms`` if it is one of cosim's plant FMUs (fmus/build/), else None."""
+def _own_plant(fmu: Path, platforms: str) -> Path | None:
+    """``fmu`` rebuilt for ``platforms`` if it is one of cosim's plant FMUs (fmus/build/), else None;
+    built (incrementally) into ``fmus/build/platforms/<platforms>/``."""
+    import re
+
     from cosim.fmubuild import available_models, build_all, default_source_dir
 
     stem = fmu.stem.removesuffix("-fmi3")
@@ -261,6 +264,7 @@ def _own_plant(fmu: Path, platforms: str, build_dir: Path) -> Path | None:
     if not ours:
         return None
     version = 3 if fmu.stem.endswith("-fmi3") else 2
+    build_dir = default_source_dir() / "build" / "platforms" / re.sub(r"[^A-Za-z0-9_.-]", "_", platforms)
     return next(r.path for r in build_all([stem], build_dir=build_dir, platforms=platforms) if r.fmi_version == version)
 
 
@@ -325,7 +329,7 @@ def _write_tree(system, root: Path, out: Path, flat: bool = False, native_contro
             source = names.get(("fmu", fmu))
             if source is None:
                 source = names.allocate(fmu.name, ("fmu", fmu))
-                rebuilt = _own_plant(fmu, platforms, root / ".build") if platforms != "native" else None
+                rebuilt = _own_plant(fmu, platforms) if platforms != "native" else None
                 if platforms != "native" and rebuilt is None:
                     report.warnings.append(f"{fmu.name} is not one of cosim's plants: copied with the binaries it has")
                 shutil.copy2(rebuilt or fmu, resources / source)
