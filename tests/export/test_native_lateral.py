@@ -246,3 +246,85 @@ def test_a_bad_parameter_fails_initialisation_naming_it(runs):
             simulate_fmu(str(fmu), start_values=start, stop_time=0.2, output_interval=0.1, debug_logging=True,
                          logger=lambda env, name, status, category, text: logged.append(text))
         assert any(message.encode() in text for text in logged), (start, logged)
+
+
+_FMPY_JACOBI = """import sys
+sys.modules['cosim'] = None
+sys.modules['controllers'] = None
+import json
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+plan = json.load(open(sys.argv[1]))
+fmus, refs = {}, {}
+for name, path in plan["fmus"].items():
+    md = read_model_description(path)
+    fmus[name] = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                           instanceName=name)
+    refs[name] = {v.name: v.valueReference for v in md.modelVariables}
+    refs[name + "/type"] = {v.name: v.type for v in md.modelVariables}
+    fmus[name].instantiate()
+    fmus[name].setupExperiment(startTime=0.0)
+for name, values in plan["starts"].items():
+    for key, value in values.items():
+        kind = refs[name + "/type"][key]
+        setter = fmus[name].setInteger if kind in ("Integer", "Enumeration") else (
+            fmus[name].setBoolean if kind == "Boolean" else fmus[name].setReal)
+        setter([refs[name][key]], [int(value) if kind != "Real" else value])
+for fmu in fmus.values():
+    fmu.enterInitializationMode()
+def transfer():
+    got = [fmus[a].getReal([refs[a][x]])[0] for a, x, b, y in plan["connections"]]
+    for (a, x, b, y), value in zip(plan["connections"], got):
+        fmus[b].setReal([refs[b][y]], [value])
+for _ in fmus:
+    transfer()
+for fmu in fmus.values():
+    fmu.exitInitializationMode()
+record = {f"{n}.{v}": [] for n, v in plan["record"]}
+step_ns = plan["step_ns"]
+for k in range(plan["steps"]):
+    transfer()
+    t = k * step_ns / 1e9
+    h = (k + 1) * step_ns / 1e9 - t
+    for fmu in fmus.values():
+        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    for n, v in plan["record"]:
+        record[f"{n}.{v}"].append(fmus[n].getReal([refs[n][v]])[0])
+json.dump(record, open(sys.argv[2], "w"))
+"""
+
+
+def test_fmpy_runs_the_lateral_fmu_in_a_process_without_cosim(tmp_path):
+    """The 10 m/s lane change: the native controller, the stepper actuator and the bicycle FMU
+    stepped by a plain fmpy Jacobi loop in a child process without cosim, against cosim's Jacobi run
+    with the Python controller (its speed from a constant source; the FMUs get it as a start value)."""
+    import json
+    import subprocess
+    import sys
+
+    file = "paper2_lane_change_car.yaml"
+    data = _data(file, None)
+    reference = run_system(_system(data, file))
+    assert reference.ok, reference.error
+    fmu = build_native_controller("lateral_mpc", tmp_path / "lat.fmu", data["participants"]["mpc"]["parameters"])
+    connections = [c for c in data["connections"] if not c["from"].startswith("speed.")]
+    assert all("scale" not in c and "offset" not in c for c in connections)
+    plan = {
+        "fmus": {"mpc": str(fmu), "actuator": data["participants"]["actuator"]["fmu"],
+                 "plant": data["participants"]["plant"]["fmu"]},
+        "starts": {"mpc": {"vx": 10.0}, "plant": dict(data["participants"]["plant"].get("parameters", {})),
+                   "actuator": dict(data["participants"]["actuator"].get("parameters", {}))},
+        "connections": [[*c["from"].split("."), *c["to"].split(".")] for c in connections],
+        "steps": len(reference.frame) - 1, "step_ns": 10_000_000,
+        "record": [["mpc", "delta_cmd"], ["plant", "Y"]],
+    }
+    (tmp_path / "plan.json").write_text(json.dumps(plan))
+    script, out = tmp_path / "child.py", tmp_path / "out.json"
+    script.write_text(_FMPY_JACOBI)
+    done = subprocess.run([sys.executable, str(script), str(tmp_path / "plan.json"), str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    values = json.loads(out.read_text())
+    for signal, tolerance in (("mpc.delta_cmd", DELTA_TOLERANCE), ("plant.Y", 1e-4)):
+        error = np.abs(np.asarray(values[signal]) - reference.frame[signal].to_numpy()[1:])
+        assert error.max() <= tolerance, (signal, float(error.max()))
