@@ -20,7 +20,6 @@ import math
 import platform
 import sys
 import time as _time
-from dataclasses import dataclass
 from importlib import metadata as _metadata
 from pathlib import Path
 from typing import Any
@@ -72,19 +71,30 @@ def _jsonable(value: Any) -> Any:
     return str(value)
 
 
-@dataclass
 class RunResult:
-    """What a run produced: the recorded frame, the metadata written to run.json, the folder."""
+    """What a run produced: the recorded frame, the metadata written to run.json, the folder.
 
-    frame: Any  # pandas.DataFrame
-    metadata: dict[str, Any]
-    out_dir: Path | None
-    error: BaseException | None = None
-    metrics: dict[str, Any] | None = None
+    ``frame`` (a pandas DataFrame) is built on first access from the recorded rows: a command
+    that only writes the results (``cosim run``) never imports pandas."""
+
+    def __init__(self, frame: Any, metadata: dict[str, Any], out_dir: Path | None,
+                 error: BaseException | None = None, metrics: dict[str, Any] | None = None):
+        self._frame = frame  # a DataFrame, or a callable that makes it
+        self.metadata, self.out_dir, self.error, self.metrics = metadata, out_dir, error, metrics
+
+    @property
+    def frame(self) -> Any:
+        if callable(self._frame):
+            self._frame = self._frame()
+        return self._frame
 
     @property
     def ok(self) -> bool:
         return self.error is None
+
+    def __repr__(self) -> str:
+        return (f"RunResult(out_dir={self.out_dir!r}, error={self.error!r}, "
+                f"steps={self.metadata.get('steps_completed')})")
 
 
 def _metadata_of(system: System, algorithm: FixedStepAlgorithm, overrides: dict) -> dict[str, Any]:
@@ -257,15 +267,14 @@ def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: 
     finally:
         bar.close()
         run.finish(error, _time.perf_counter() - wall)
-    frame = recorder.frame()
-    metrics = None
+    result = RunResult(recorder.frame, metadata, out, error)
     if error is None and spec.metrics is not None:
         from cosim.report.metrics import compute_metrics
 
-        metrics = compute_metrics(frame, system, spec.metrics)
+        result.metrics = compute_metrics(result.frame, system, spec.metrics)
         if out is not None:
-            _write_json(out / "metrics.json", metrics)
-    return RunResult(frame, metadata, out, error, metrics)
+            _write_json(out / "metrics.json", result.metrics)
+    return result
 
 
 def _open_sinks(out: Path, columns: list[str], types: dict[str, str], formats: tuple[str, ...]) -> list:

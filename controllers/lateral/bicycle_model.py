@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.signal import cont2discrete
 
 from controllers.base import ParameterError
 
@@ -159,6 +158,8 @@ def discretise(A: np.ndarray, B: np.ndarray, Ts: float,
         raise ValueError(f"Ts must be > 0, got {Ts}")
     if method == "zoh":
         n = A.shape[0]
+        from scipy.signal import cont2discrete  # imported on use: ~0.4 s to import
+
         Ad, Bd, *_ = cont2discrete((A, B, np.eye(n), np.zeros((n, B.shape[1]))), Ts, method="zoh")
         return Ad, Bd
     if method == "euler":

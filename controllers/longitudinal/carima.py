@@ -51,7 +51,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from controllers.errors import ShapeError
 
@@ -193,6 +192,8 @@ class PredictionBuilder:
         (the controller's per-step path, where the arrays come from a validated structure).
         """
         self._fill(A, b)
+        from scipy.signal import lfilter  # imported on use: scipy.signal costs ~0.4 s to import
+
         G = lfilter(self._one, A, self._rhs, axis=0)
         hpad = self._hpad
         hpad[: self.ny] = G[:, 0]

@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import cont2discrete, ss2tf
 
 from controllers.base import ParameterError
 from controllers.longitudinal.carima import CarimaModel, PredictionBuilder, PredictionMatrices
@@ -73,6 +72,8 @@ def _lagged_transfer_function(lin: AffineModel, Ts: float, tau: float) -> tuple[
     A = np.array([[lin.a, lin.b], [0.0, -1.0 / tau]])
     B = np.array([[0.0], [1.0 / tau]])
     C = np.array([[1.0, 0.0]])
+    from scipy.signal import cont2discrete, ss2tf  # imported on use: ~0.4 s to import
+
     Ad, Bd, Cd, Dd, _ = cont2discrete((A, B, C, np.zeros((1, 1))), Ts, method="zoh")
     num, den = ss2tf(Ad, Bd, Cd, Dd)
     return den, num[0, 1:]  # num[0, 0] == 0: strictly proper

@@ -26,7 +26,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import cont2discrete
 
 from controllers.base import ParameterError
 
@@ -207,6 +206,8 @@ def discretise_zoh(model: AffineModel, Ts: float) -> DiscreteAffineModel:
     B = np.array([[model.b, model.d]])
     C = np.array([[1.0]])
     D = np.zeros((1, 2))
+    from scipy.signal import cont2discrete  # imported on use: ~0.4 s to import
+
     Ad, Bd, _, _, _ = cont2discrete((A, B, C, D), Ts, method="zoh")
     return DiscreteAffineModel(ad=float(Ad[0, 0]), bd=float(Bd[0, 0]), dd=float(Bd[0, 1]), Ts=Ts)
 
