@@ -167,6 +167,46 @@ def libcosim_run(stepper, bicycle, steps):
     return elapsed
 
 
+def libcosim_ssp_run(stepper, bicycle, steps, worker_threads: int | None):
+    """libcosim from an SSP of the same chain, with ``numWorkerThreads`` in the SSD's OSP annotation
+    (libcosimpy's API sets no thread count; its fixed-step algorithm then uses a thread pool)."""
+    import re
+    import tempfile
+    import zipfile
+
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    from cosim.export.ssp import export_ssp
+
+    log_output_level(CosimLogLevel.ERROR)
+    folder = Path(tempfile.mkdtemp(prefix="bench-libcosim-"))
+    run_file = folder / "chain.yaml"
+    import yaml
+
+    run_file.write_text(yaml.safe_dump({
+        "time": {"stop": steps * H, "step": H},
+        "participants": {"actuator": {"fmu": str(stepper), "parameters": {**PARAMS["actuator"], "delta_cmd": DELTA_CMD}},
+                         "plant": {"fmu": str(bicycle), "parameters": PARAMS["plant"]}},
+        "connections": [{"from": "actuator.delta", "to": "plant.delta"}],
+    }))
+    ssp = export_ssp(run_file, folder / "chain.ssp").path
+    if worker_threads is not None:
+        patched = folder / "chain_threads.ssp"
+        with zipfile.ZipFile(ssp) as source, zipfile.ZipFile(patched, "w") as target:
+            for item in source.namelist():
+                data = source.read(item)
+                if item == "SystemStructure.ssd":
+                    data = re.sub(rb"(<osp:FixedStepAlgorithm )", rb'\1numWorkerThreads="%d" ' % worker_threads, data)
+                target.writestr(item, data)
+        ssp = patched
+    ex = CosimExecution.from_ssp_file(str(ssp))
+    ex.step()  # initialise (first step) outside the timed loop
+    start = time.perf_counter()
+    ex.step(steps - 1)
+    return (time.perf_counter() - start) * steps / (steps - 1)
+
+
 def ecos_run(stepper, bicycle, steps):
     from ecospy import EcosSimulation, EcosSimulationStructure
 
@@ -199,7 +239,8 @@ def main() -> None:
         ("plain fmpy loop", lambda: plain_fmpy(stepper, bicycle, args.steps)),
         ("cosim", lambda: cosim_run(stepper, bicycle, args.steps)),
         ("cosim (no recording)", lambda: cosim_run(stepper, bicycle, args.steps, record=False)),
-        ("libcosim (libcosimpy)", lambda: libcosim_run(stepper, bicycle, args.steps)),
+        ("libcosim (libcosimpy API, default thread pool)", lambda: libcosim_run(stepper, bicycle, args.steps)),
+        ("libcosim (SSP, numWorkerThreads=0)", lambda: libcosim_ssp_run(stepper, bicycle, args.steps, 0)),
         ("Ecos (ecospy)", lambda: ecos_run(stepper, bicycle, args.steps)),
     ]
     results = {}
