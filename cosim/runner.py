@@ -271,7 +271,7 @@ def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: 
     if error is None and spec.metrics is not None:
         from cosim.report.metrics import compute_metrics
 
-        result.metrics = compute_metrics(result.frame, system, spec.metrics)
+        result.metrics = compute_metrics(recorder.columns_data(), system, spec.metrics)  # no pandas needed
         if out is not None:
             _write_json(out / "metrics.json", result.metrics)
     return result

@@ -157,10 +157,8 @@ class Recorder:
             return np.empty((0, self._chunk.shape[1]))
         return np.concatenate(parts)
 
-    def frame(self):
-        """All rows as a pandas DataFrame, each column of its type's dtype."""
-        import pandas as pd
-
+    def columns_data(self) -> dict[str, np.ndarray]:
+        """All rows as column -> numpy array (each of its type's dtype), without pandas."""
         real = self.array()
         blocks = self._blocks()
         data = {}
@@ -170,7 +168,13 @@ class Recorder:
             else:
                 values = [v for b in blocks for v in b.values[j]]
                 data[column] = _typed_series(values, self.types[column])
-        return pd.DataFrame(data, columns=self.columns)
+        return data
+
+    def frame(self):
+        """All rows as a pandas DataFrame, each column of its type's dtype."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns_data(), columns=self.columns)
 
 
 def _typed_series(values: list, fmi_type: str):

@@ -23,6 +23,15 @@ import numpy as np
 from cosim.report.signals import overshoot_of, settling_time_of
 
 LIMIT_TOLERANCE = 1e-6  # an input within this of its bound counts as "at the limit"
+BUILTIN = ("longitudinal", "lateral")  # kinds that read columns of numpy arrays (no pandas needed)
+
+
+def columns_of(frame) -> Mapping[str, np.ndarray]:
+    """The recorded columns as numpy arrays: a pandas DataFrame's, or a mapping given as such
+    (:meth:`cosim.observers.Recorder.columns`, which needs no pandas)."""
+    if hasattr(frame, "columns") and hasattr(frame, "to_numpy"):
+        return {c: frame[c].to_numpy() for c in frame.columns}
+    return frame
 
 
 @dataclass(frozen=True)
@@ -38,8 +47,8 @@ class MetricKind:
 def _samples(frame, system, controller: str, after: float) -> tuple[np.ndarray, np.ndarray]:
     """Row indices (into ``frame``) of controller outputs and of the measurements they used."""
     factor = system.decimation.get(controller, 1) if system is not None else 1
-    times = frame["time"].to_numpy()
-    decided = np.arange(factor, len(frame), factor)  # rows after each controller step
+    times = frame["time"]
+    decided = np.arange(factor, len(times), factor)  # rows after each controller step
     measured = decided - factor
     keep = times[measured] >= after - 1e-9
     return decided[keep], measured[keep]
@@ -82,14 +91,15 @@ def longitudinal_metrics(frame, system, options: Mapping[str, Any]) -> dict[str,
     ``solve_time_*`` [s]; ``fallback_steps``.
     """
     p, c = options.get("plant", "plant"), options.get("controller", "mpc")
+    frame = columns_of(frame)
     decided, measured = _samples(frame, system, c, float(options.get("after", 0.0)))
     if decided.size == 0:
         return {"samples": 0}  # no controller sample in the window (e.g. a run that failed early)
-    col = lambda name: frame[name].to_numpy()  # noqa: E731
+    col = frame.__getitem__
     error = col(f"{c}.v_ref")[decided] - col(f"{p}.v")[measured]
     u, du = col(f"{c}.u")[decided], col(f"{c}.du")[decided]
     config = _controller_config(system, c)
-    sample = getattr(config, "sample_period", float(frame["time"].diff().median()))
+    sample = getattr(config, "sample_period", float(np.median(np.diff(frame["time"]))))
     result = {
         "samples": int(decided.size),
         "rms_speed_error": float(np.sqrt(np.mean(error**2))),
@@ -130,10 +140,11 @@ def lateral_metrics(frame, system, options: Mapping[str, Any]) -> dict[str, floa
     """
     p, c = options.get("plant", "plant"), options.get("controller", "mpc")
     a = options.get("actuator", "actuator")
+    frame = columns_of(frame)
     decided, measured = _samples(frame, system, c, float(options.get("after", 0.0)))
     if decided.size == 0:
         return {"samples": 0}
-    col = lambda name: frame[name].to_numpy()  # noqa: E731
+    col = frame.__getitem__
     t, Y = col("time"), col(f"{p}.Y")
     y_ref = col(f"{c}.y_ref")[decided]
     error = Y[measured] - y_ref
@@ -187,7 +198,12 @@ def register_metrics(kind: MetricKind) -> None:
 
 
 def compute_metrics(frame, system, spec: Mapping[str, Any]) -> dict[str, float]:
-    """The metrics named by a run file's ``metrics:`` mapping."""
+    """The metrics named by a run file's ``metrics:`` mapping, from a DataFrame or from a mapping
+    of column -> numpy array (a registered kind other than the built-in ones gets a DataFrame)."""
     kind = METRICS[spec["kind"]]
     options = {k: v for k, v in spec.items() if k != "kind"}
+    if kind.name not in BUILTIN and not hasattr(frame, "to_numpy"):
+        import pandas as pd
+
+        frame = pd.DataFrame(dict(frame))
     return kind.compute(frame, system, options)

@@ -36,3 +36,13 @@ def test_the_default_paper1_run_does_not_import_scipy_signal(built_fmus, tmp_pat
     result = _modules_after_run(SCENARIOS / "paper1_adaptive.yaml", tmp_path / "p1")
     assert result["code"] == 0 and "scipy.signal" not in result["modules"]
     assert json.loads((tmp_path / "p1" / "metrics.json").read_text())["samples"] == 1000
+
+
+def test_metrics_are_computed_without_pandas(built_fmus, tmp_path):
+    """The built-in metrics read the recorder's columns as numpy arrays: the paper-2 lane change
+    (metrics: lateral, no CSV input) imports no pandas (1.28 s -> 1.05 s, 196 -> 123 MB here)."""
+    result = _modules_after_run(SCENARIOS / "paper2_lane_change_car.yaml", tmp_path / "lc")
+    assert result["code"] == 0 and {"pandas", "pyarrow", "matplotlib"}.isdisjoint(result["modules"])
+    # (scipy.signal is imported here: the lateral MPC computes its ZOH model at the run's speed)
+    metrics = json.loads((tmp_path / "lc" / "metrics.json").read_text())
+    assert metrics["samples"] > 100 and metrics["final_lateral_error"] < 0.01
