@@ -194,6 +194,7 @@ def write_model(name: str, parameters: Mapping[str, Any], folder: Path) -> Path:
         starts = _start_values(config)
     (folder / "model.yaml").write_text(_model_yaml(template / "model.yaml", starts, structural))
     shutil.copy2(template / "model.c", folder / "model.c")
+    shutil.copy2(template.parent / "sampled_controller.h", sources / "sampled_controller.h")
     _codegen(controller, sources, PREFIXES[name])
     _licences(folder / "documentation" / "licenses")
     return folder

@@ -23,21 +23,8 @@
  *   apply      ddelta = clip(x_0 - delta_{-1}), delta = clip(delta_{-1} + ddelta), ddelta again.
  *
  * The solver workspace lives in static memory: once per process, no FMU state. */
-#if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
-#define _POSIX_C_SOURCE 200112L /* clock_gettime under -std=c99 */
-#endif
-#include <math.h>
-#include <stdio.h>
-#include <string.h>
-#ifdef _WIN32
-#include <windows.h>
-#else
-#include <time.h>
-#endif
-
 #include "lat_config.h"
-#include "model.h"
-#include "osqp.h"
+#include "sampled_controller.h"
 
 #define N LAT_N
 #define NC LAT_NC
@@ -51,7 +38,6 @@
 enum { SCENARIO_LANE_KEEP = 1, SCENARIO_LANE_CHANGE = 2, SCENARIO_OBSTACLE = 3 };
 enum { SHAPE_QUINTIC = 1, SHAPE_COSINE = 2 };
 enum { SOURCE_COMMAND = 1, SOURCE_MEASURED = 2 };
-enum { VERDICT_OK = 0, VERDICT_ERROR = 1 };
 
 typedef struct {
     int active;
@@ -60,30 +46,15 @@ typedef struct {
 
 static struct {
     const ModelVariables *owner;
-    int have_plan, failures, have_z, started, grid_in_qp, grid_prev, detected, side, warned_grid;
+    int have_plan, failures, have_z, grid_in_qp, grid_prev, detected, side, warned_grid;
     double plan[NX], duals[MC], z[NZ];
     double delta_prev, clearance_min;
-    long long next_ns, sample_ns;
+    SampleClock clock;
     Transition lane_change, avoid;
     double Y_min, Y_max, obstacle_Y;
-    int verdict;
-    char message[256];
+    Verdict v;
 } ctl;
 
-static double wall_seconds(void) {
-#ifdef _WIN32
-    LARGE_INTEGER count, frequency;
-    QueryPerformanceCounter(&count);
-    QueryPerformanceFrequency(&frequency);
-    return (double)count.QuadPart / (double)frequency.QuadPart;
-#else
-    struct timespec now;
-    clock_gettime(CLOCK_MONOTONIC, &now);
-    return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
-#endif
-}
-
-static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 static double centre(const ModelVariables *m, int lane) { return (double)(lane - m->start_lane) * m->lane_width; }
 
 int model_validate(const ModelVariables *m, char *message, size_t size) {
@@ -125,35 +96,28 @@ static void load_grid(int g) {
 
 static void reset_solver(const ModelVariables *m) {
     OSQPFloat q[NX], l[MC], u[MC];
-    OSQPSettings settings;
     int i;
     for (i = 0; i < NX; i++) q[i] = 0.0;
     for (i = 0; i < MC; i++) l[i] = 0.0, u[i] = 1.0;
     osqp_update_data_vec(&LAT_SOLVER, q, l, u);
     load_grid(LAT_SETUP_GRID);
     osqp_update_rho(&LAT_SOLVER, LAT_RHO);
-    settings = *LAT_SOLVER.settings;
-    settings.eps_abs = m->eps_abs;
-    settings.eps_rel = m->eps_rel;
-    settings.max_iter = m->max_iter;
-    settings.check_termination = m->check_termination;
-    settings.warm_starting = m->warm_start ? 1 : 0;
-    osqp_update_settings(&LAT_SOLVER, &settings);
+    apply_settings(&LAT_SOLVER, m->eps_abs, m->eps_rel, m->max_iter, m->check_termination, m->warm_start);
     osqp_cold_start(&LAT_SOLVER);
 }
 
 void model_initialize(ModelVariables *m) {
     double half = 0.5 * m->car_width + m->boundary_margin;
     ctl.owner = m;
-    ctl.have_plan = ctl.failures = ctl.have_z = ctl.started = ctl.detected = ctl.side = ctl.warned_grid = 0;
+    ctl.have_plan = ctl.failures = ctl.have_z = ctl.detected = ctl.side = ctl.warned_grid = 0;
     ctl.grid_prev = -1;
     memset(ctl.plan, 0, sizeof ctl.plan);
     memset(ctl.duals, 0, sizeof ctl.duals);
     memset(ctl.z, 0, sizeof ctl.z);
     ctl.delta_prev = m->delta_initial;
     ctl.clearance_min = NO_OBSTACLE;
-    ctl.sample_ns = llround(LAT_SAMPLE_PERIOD * 1e9);
-    ctl.verdict = VERDICT_OK;
+    sample_clock_reset(&ctl.clock, LAT_SAMPLE_PERIOD);
+    ctl.v.verdict = VERDICT_OK;
     ctl.Y_min = -(m->start_lane + 0.5) * m->lane_width + half;
     ctl.Y_max = (m->lanes - m->start_lane - 0.5) * m->lane_width - half;
     ctl.obstacle_Y = centre(m, m->obstacle_lane);
@@ -200,8 +164,8 @@ static void detect(const ModelVariables *m, double X_now) {
     if (fabs(Y_lane - ctl.obstacle_Y) > m->safe_zone_y) return; /* not in the car's lane */
     target = lane + 1 < m->lanes ? lane + 1 : lane - 1;
     if (target < 0) {
-        snprintf(ctl.message, sizeof ctl.message, "the obstacle blocks a one-lane road: there is no lane to pass in");
-        ctl.verdict = VERDICT_ERROR;
+        snprintf(ctl.v.message, sizeof ctl.v.message, "the obstacle blocks a one-lane road: there is no lane to pass in");
+        ctl.v.verdict = VERDICT_ERROR;
         return;
     }
     Y_to = centre(m, target);
@@ -290,9 +254,9 @@ static int grid_index(double vx) {
     for (g = 0; g < LAT_N_GRID; g++)
         if (fabs(GRID_VX[g] - key) < fabs(GRID_VX[best] - key)) best = g;
     if (fabs(GRID_VX[best] - key) > 1e-9 * fmax(1.0, key) && !ctl.warned_grid) {
-        snprintf(ctl.message, sizeof ctl.message, "speed %.6g m/s (operating speed %.6g) is not on the export's speed "
+        snprintf(ctl.v.message, sizeof ctl.v.message, "speed %.6g m/s (operating speed %.6g) is not on the export's speed "
                  "grid: using the model of %.6g m/s", vx, key, GRID_VX[best]);
-        ctl.verdict = MODEL_CHECK_WARNING;
+        ctl.v.verdict = MODEL_CHECK_WARNING;
         ctl.warned_grid = 1;
     }
     return best;
@@ -346,20 +310,20 @@ static void sample(ModelVariables *m) {
     OSQPInt status;
     if (!(isfinite(m->Y) && isfinite(m->ydot) && isfinite(m->psi) && isfinite(m->psidot) && isfinite(m->X) &&
           isfinite(vx))) {
-        snprintf(ctl.message, sizeof ctl.message, "inputs must be finite, got Y=%g, ydot=%g, psi=%g, psidot=%g, X=%g, "
+        snprintf(ctl.v.message, sizeof ctl.v.message, "inputs must be finite, got Y=%g, ydot=%g, psi=%g, psidot=%g, X=%g, "
                  "vx=%g", m->Y, m->ydot, m->psi, m->psidot, m->X, vx);
-        ctl.verdict = VERDICT_ERROR;
+        ctl.v.verdict = VERDICT_ERROR;
         return;
     }
     if (!(vx > 0.0)) {
-        snprintf(ctl.message, sizeof ctl.message, "vx must be > 0 (the bicycle model has 1/vx terms), got %g", vx);
-        ctl.verdict = VERDICT_ERROR;
+        snprintf(ctl.v.message, sizeof ctl.v.message, "vx must be > 0 (the bicycle model has 1/vx terms), got %g", vx);
+        ctl.v.verdict = VERDICT_ERROR;
         return;
     }
     g = grid_index(LAT_SCHEDULED ? vx : LAT_VX_LIN);
     estimate(m, g, z);
     preview(m, m->X, vx, r, lo, hi, now);
-    if (ctl.verdict == VERDICT_ERROR) return;
+    if (ctl.v.verdict == VERDICT_ERROR) return;
     d_delta = LAT_STEERING >= 0 ? z[LAT_STEERING] : 0.0;
     matvec(GRID_PSI[g], N * NT, NZ, z, free_);
     for (i = 0; i < N * NT; i++) e[i] = free_[i] - r[i];
@@ -416,12 +380,12 @@ static void sample(ModelVariables *m) {
         ctl.failures++;
         if (!ctl.have_plan || ctl.failures > limit) {
             if (!ctl.have_plan)
-                snprintf(ctl.message, sizeof ctl.message, "QP failed (OSQP status %d) and no feasible plan was found "
+                snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d) and no feasible plan was found "
                          "since the start", (int)status);
             else
-                snprintf(ctl.message, sizeof ctl.message, "QP failed (OSQP status %d) %d times in a row "
+                snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d) %d times in a row "
                          "(max_consecutive_fallbacks = %d)", (int)status, ctl.failures, limit);
-            ctl.verdict = VERDICT_ERROR;
+            ctl.v.verdict = VERDICT_ERROR;
             return;
         }
         hold_shifted();
@@ -435,9 +399,9 @@ static void sample(ModelVariables *m) {
             for (j = 0; j < NX; j++) J += 0.5 * ctl.plan[i] * Px_full[i][j] * ctl.plan[j];
         }
         m->fallback = 1.0;
-        snprintf(ctl.message, sizeof ctl.message, "QP failed (OSQP status %d): holding the shifted previous plan "
+        snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d): holding the shifted previous plan "
                  "(%d in a row)", (int)status, ctl.failures);
-        ctl.verdict = MODEL_CHECK_WARNING;
+        ctl.v.verdict = MODEL_CHECK_WARNING;
     }
     m->ddelta = clip(ctl.plan[0] - ctl.delta_prev, -dm, dm);
     m->delta_cmd = clip(ctl.delta_prev + m->ddelta, -am, am);
@@ -463,28 +427,13 @@ static void sample(ModelVariables *m) {
 }
 
 void model_step(ModelVariables *m, double time, double h) {
-    long long t_ns = llround(time * 1e9), h_ns = llround(h * 1e9);
-    if (ctl.verdict == VERDICT_ERROR) return;
-    ctl.verdict = VERDICT_OK;
-    if (!ctl.started) {
-        if (h_ns <= 0 || h_ns > ctl.sample_ns || ctl.sample_ns % h_ns) {
-            snprintf(ctl.message, sizeof ctl.message, "communication step %g s does not divide the controller's "
-                     "sample_period %g s: the controller would sample off its grid", h, LAT_SAMPLE_PERIOD);
-            ctl.verdict = VERDICT_ERROR;
-            return;
-        }
-        ctl.next_ns = t_ns;
-        ctl.started = 1;
-    }
-    if (t_ns < ctl.next_ns) return;
-    sample(m);
-    ctl.next_ns += ctl.sample_ns;
+    if (ctl.v.verdict == VERDICT_ERROR) return;
+    ctl.v.verdict = VERDICT_OK;
+    if (sample_due(&ctl.clock, &ctl.v, time, h) == 1) sample(m);  /* else: hold the outputs */
 }
 
 int model_check(const ModelVariables *m, double time, char *message, size_t size) {
     (void)m;
     (void)time;
-    if (ctl.verdict == VERDICT_OK) return 0;
-    snprintf(message, size, "%s", ctl.message);
-    return ctl.verdict;
+    return verdict_report(&ctl.v, message, size);
 }

@@ -22,21 +22,8 @@
  * The solver workspace is generated once per FMU and lives in static memory: the FMU declares
  * canBeInstantiatedOnlyOncePerProcess and no FMU state; a second live instance fails to
  * initialise with a message. */
-#if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
-#define _POSIX_C_SOURCE 200112L /* clock_gettime under -std=c99 */
-#endif
-#include <math.h>
-#include <stdio.h>
-#include <string.h>
-#ifdef _WIN32
-#include <windows.h>
-#else
-#include <time.h>
-#endif
-
-#include "model.h"
 #include "mpc_config.h"
-#include "osqp.h"
+#include "sampled_controller.h"
 
 #define NU MPC_NU
 #define NY MPC_NY
@@ -47,37 +34,19 @@
 
 enum { LINEARISE_EVERY_STEP = 1, LINEARISE_FIXED = 2 };
 enum { WEIGHTS_ADAPTIVE = 1, WEIGHTS_FIXED = 2 };
-enum { VERDICT_OK = 0, VERDICT_ERROR = 1 };
 
 /* What the controller carries from one sample to the next (one instance per process). */
 static struct {
     const ModelVariables *owner;
-    int have_plan, failures, have_v_prev, started;
+    int have_plan, failures, have_v_prev;
     double plan[NU], duals[NC];
     double u_prev, v_prev;
-    long long next_ns, sample_ns;
+    SampleClock clock;
     double grade_rows[MPC_N_GRADE][4], slip_rows[MPC_N_SLIP][4];
     double a_fixed;
-    int verdict;            /* VERDICT_OK, VERDICT_ERROR or MODEL_CHECK_WARNING for model_check */
-    char message[256];
+    Verdict v;
 } ctl;
 
-/* A monotonic clock [s] for the solve_time output (OSQP's generated code is built without its
- * profiling timers). */
-static double wall_seconds(void) {
-#ifdef _WIN32
-    LARGE_INTEGER count, frequency;
-    QueryPerformanceCounter(&count);
-    QueryPerformanceFrequency(&frequency);
-    return (double)count.QuadPart / (double)frequency.QuadPart;
-#else
-    struct timespec now;
-    clock_gettime(CLOCK_MONOTONIC, &now);
-    return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
-#endif
-}
-
-static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
 static int contains(double x, double lo, double hi, int lo_closed, int hi_closed) {
     int above = lo_closed ? x >= lo : x > lo;
@@ -160,7 +129,6 @@ int model_validate(const ModelVariables *m, char *message, size_t size) {
  * whatever an earlier instance in this process did to it. */
 static void reset_solver(const ModelVariables *m) {
     OSQPFloat Px[P_NNZ], q[NU], l[NC], u[NC];
-    OSQPSettings settings;
     int i, j, k = 0;
     for (j = 0; j < NU; j++)
         for (i = 0; i <= j; i++) Px[k++] = i == j ? 1.0 : 0.0;
@@ -174,26 +142,20 @@ static void reset_solver(const ModelVariables *m) {
     osqp_update_data_vec(&MPC_SOLVER, q, l, u);
     osqp_update_data_mat(&MPC_SOLVER, Px, OSQP_NULL, P_NNZ, OSQP_NULL, OSQP_NULL, 0);
     osqp_update_rho(&MPC_SOLVER, MPC_RHO);
-    settings = *MPC_SOLVER.settings;
-    settings.eps_abs = m->eps_abs;
-    settings.eps_rel = m->eps_rel;
-    settings.max_iter = m->max_iter;
-    settings.check_termination = m->check_termination;
-    settings.warm_starting = m->warm_start ? 1 : 0;
-    osqp_update_settings(&MPC_SOLVER, &settings);
+    apply_settings(&MPC_SOLVER, m->eps_abs, m->eps_rel, m->max_iter, m->check_termination, m->warm_start);
     osqp_cold_start(&MPC_SOLVER);
 }
 
 void model_initialize(ModelVariables *m) {
     int i;
     ctl.owner = m;
-    ctl.have_plan = ctl.failures = ctl.have_v_prev = ctl.started = 0;
+    ctl.have_plan = ctl.failures = ctl.have_v_prev = 0;
     for (i = 0; i < NU; i++) ctl.plan[i] = 0.0;
     for (i = 0; i < NC; i++) ctl.duals[i] = 0.0;
     ctl.u_prev = m->u_initial;
     ctl.v_prev = 0.0;
-    ctl.sample_ns = llround(m->sample_period * 1e9);
-    ctl.verdict = VERDICT_OK;
+    sample_clock_reset(&ctl.clock, m->sample_period);
+    ctl.v.verdict = VERDICT_OK;
     for (i = 0; i < MPC_N_GRADE; i++) row_weights(m, GRADE_PRIORITY[i], ctl.grade_rows[i]);
     for (i = 0; i < MPC_N_SLIP; i++) row_weights(m, SLIP_PRIORITY[i], ctl.slip_rows[i]);
     ctl.a_fixed = speed_derivative(m, m->v_lin, m->theta_lin, m->s_lin);
@@ -222,9 +184,9 @@ static int weights_now(const ModelVariables *m, double theta, double s, double W
     for (k = 0; k < MPC_N_SLIP; k++)
         if (contains(s, SLIP_LOWER[k], SLIP_UPPER[k], SLIP_LOWER_CLOSED[k], SLIP_UPPER_CLOSED[k])) break;
     if (g == MPC_N_GRADE || k == MPC_N_SLIP) {
-        snprintf(ctl.message, sizeof ctl.message, "%s %.17g is outside the policy table's domain",
+        snprintf(ctl.v.message, sizeof ctl.v.message, "%s %.17g is outside the policy table's domain",
                  g == MPC_N_GRADE ? "grade theta [rad]" : "slip ratio s", g == MPC_N_GRADE ? theta : s);
-        ctl.verdict = VERDICT_ERROR;
+        ctl.v.verdict = VERDICT_ERROR;
         return 1;
     }
     for (i = 0; i < 4; i++) {
@@ -299,9 +261,9 @@ static void sample(ModelVariables *m, double v, double v_ref, double theta, doub
     int i, j, k = 0, solved, limit;
     OSQPInt status;
     if (!(isfinite(v) && isfinite(v_ref) && isfinite(theta) && isfinite(s))) {
-        snprintf(ctl.message, sizeof ctl.message, "inputs must be finite, got v=%g, v_ref=%g, theta=%g, s=%g", v,
+        snprintf(ctl.v.message, sizeof ctl.v.message, "inputs must be finite, got v=%g, v_ref=%g, theta=%g, s=%g", v,
                  v_ref, theta, s);
-        ctl.verdict = VERDICT_ERROR;
+        ctl.v.verdict = VERDICT_ERROR;
         return;
     }
     if (weights_now(m, theta, s, W)) return;
@@ -346,23 +308,23 @@ static void sample(ModelVariables *m, double v, double v_ref, double theta, doub
         limit = m->max_consecutive_fallbacks < 0 ? NU : m->max_consecutive_fallbacks;
         ctl.failures++;
         if (!ctl.have_plan) {
-            snprintf(ctl.message, sizeof ctl.message, "QP failed (OSQP status %d) and no feasible plan was found "
+            snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d) and no feasible plan was found "
                      "since the start", (int)status);
-            ctl.verdict = VERDICT_ERROR;
+            ctl.v.verdict = VERDICT_ERROR;
             return;
         }
         if (ctl.failures > limit) {
-            snprintf(ctl.message, sizeof ctl.message, "QP failed (OSQP status %d) %d times in a row "
+            snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d) %d times in a row "
                      "(max_consecutive_fallbacks = %d)", (int)status, ctl.failures, limit);
-            ctl.verdict = VERDICT_ERROR;
+            ctl.v.verdict = VERDICT_ERROR;
             return;
         }
         shift_plan();
         J = plan_cost(G, ctl.plan);
         m->fallback = 1.0;
-        snprintf(ctl.message, sizeof ctl.message, "QP failed (OSQP status %d): holding the shifted previous plan "
+        snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d): holding the shifted previous plan "
                  "(%d in a row)", (int)status, ctl.failures);
-        ctl.verdict = MODEL_CHECK_WARNING;
+        ctl.v.verdict = MODEL_CHECK_WARNING;
     }
     m->du = clip(ctl.plan[0], m->du_min, m->du_max);
     m->u = clip(ctl.u_prev + m->du, m->u_min, m->u_max);
@@ -380,28 +342,13 @@ static void sample(ModelVariables *m, double v, double v_ref, double theta, doub
 /* Samples on the grid start + k sample_period (nanoseconds, as cosim and the Python controller
  * FMU count), with the outputs held in between. */
 void model_step(ModelVariables *m, double time, double h) {
-    long long t_ns = llround(time * 1e9), h_ns = llround(h * 1e9);
-    if (ctl.verdict == VERDICT_ERROR) return;
-    ctl.verdict = VERDICT_OK;
-    if (!ctl.started) {
-        if (h_ns <= 0 || h_ns > ctl.sample_ns || ctl.sample_ns % h_ns) {
-            snprintf(ctl.message, sizeof ctl.message, "communication step %g s does not divide the controller's "
-                     "sample_period %g s: the controller would sample off its grid", h, m->sample_period);
-            ctl.verdict = VERDICT_ERROR;
-            return;
-        }
-        ctl.next_ns = t_ns;
-        ctl.started = 1;
-    }
-    if (t_ns < ctl.next_ns) return; /* hold the outputs between samples */
-    sample(m, m->v, m->v_ref, m->theta, m->s);
-    ctl.next_ns += ctl.sample_ns;
+    if (ctl.v.verdict == VERDICT_ERROR) return;
+    ctl.v.verdict = VERDICT_OK;
+    if (sample_due(&ctl.clock, &ctl.v, time, h) == 1) sample(m, m->v, m->v_ref, m->theta, m->s);  /* else: hold the outputs */
 }
 
 int model_check(const ModelVariables *m, double time, char *message, size_t size) {
     (void)m;
     (void)time;
-    if (ctl.verdict == VERDICT_OK) return 0;
-    snprintf(message, size, "%s", ctl.message);
-    return ctl.verdict;
+    return verdict_report(&ctl.v, message, size);
 }
