@@ -95,4 +95,45 @@ static void apply_settings(OSQPSolver *solver, double eps_abs, double eps_rel, i
     osqp_update_settings(solver, &settings);
 }
 
+/* One solve and the failure policy of controllers/qp.py's QPSolver: the plan and the duals are
+ * kept on success; a failure holds the caller's plan (it shifts it) with a warning, and fails
+ * for good before any plan or after more than `limit` failures in a row. Writes the iterations,
+ * the wall time of osqp_solve and OSQP's status. 1 solved, 0 hold the shifted plan, -1 error. */
+static int solve_with_policy(OSQPSolver *solver, int n, int m, double *plan, double *duals, int *have_plan,
+                             int *failures, int limit, int accept_inaccurate, Verdict *verdict,
+                             double *iterations, double *solve_time, double *status_out) {
+    double started = wall_seconds();
+    OSQPInt status;
+    int i;
+    osqp_solve(solver);
+    *solve_time = wall_seconds() - started;
+    status = solver->info->status_val;
+    *iterations = (double)solver->info->iter;
+    *status_out = (double)status;
+    if (status == OSQP_SOLVED || (accept_inaccurate && status == OSQP_SOLVED_INACCURATE)) {
+        for (i = 0; i < n; i++) plan[i] = solver->solution->x[i];
+        for (i = 0; i < m; i++) duals[i] = solver->solution->y[i];
+        *have_plan = 1;
+        *failures = 0;
+        return 1;
+    }
+    (*failures)++;
+    if (!*have_plan) {
+        snprintf(verdict->message, sizeof verdict->message, "QP failed (OSQP status %d) and no feasible plan was "
+                 "found since the start", (int)status);
+        verdict->verdict = VERDICT_ERROR;
+        return -1;
+    }
+    if (*failures > limit) {
+        snprintf(verdict->message, sizeof verdict->message, "QP failed (OSQP status %d) %d times in a row "
+                 "(max_consecutive_fallbacks = %d)", (int)status, *failures, limit);
+        verdict->verdict = VERDICT_ERROR;
+        return -1;
+    }
+    snprintf(verdict->message, sizeof verdict->message, "QP failed (OSQP status %d): holding the shifted previous "
+             "plan (%d in a row)", (int)status, *failures);
+    verdict->verdict = MODEL_CHECK_WARNING;
+    return 0;
+}
+
 #endif /* SAMPLED_CONTROLLER_H */

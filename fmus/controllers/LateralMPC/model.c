@@ -303,11 +303,10 @@ static void hold_shifted(void) { /* _AngleShift: drop delta_0, repeat the last a
 }
 
 static void sample(ModelVariables *m) {
-    double z[NZ], r[N * NT], lo[N], hi[N], now[2], e[N * NT], free_[N * NT], c, J, d_delta, started, solve_time;
+    double z[NZ], r[N * NT], lo[N], hi[N], now[2], e[N * NT], free_[N * NT], c, J, d_delta;
     double dm = m->delta_rate_max * LAT_SAMPLE_PERIOD, am = m->delta_max, x0[NX], vx = m->vx;
     OSQPFloat q[NX], l[MC], u[MC];
-    int g, i, j, solved, limit;
-    OSQPInt status;
+    int g, i, j, solved;
     if (!(isfinite(m->Y) && isfinite(m->ydot) && isfinite(m->psi) && isfinite(m->psidot) && isfinite(m->X) &&
           isfinite(vx))) {
         snprintf(ctl.v.message, sizeof ctl.v.message, "inputs must be finite, got Y=%g, ydot=%g, psi=%g, psidot=%g, X=%g, "
@@ -358,36 +357,16 @@ static void sample(ModelVariables *m) {
     } else {
         osqp_cold_start(&LAT_SOLVER);
     }
-    started = wall_seconds();
-    osqp_solve(&LAT_SOLVER);
-    solve_time = wall_seconds() - started;
-    status = LAT_SOLVER.info->status_val;
-    solved = status == OSQP_SOLVED || (m->accept_inaccurate && status == OSQP_SOLVED_INACCURATE);
-    m->iterations = (double)LAT_SOLVER.info->iter;
-    m->solve_time = solve_time;
-    m->status = (double)status;
+    solved = solve_with_policy(&LAT_SOLVER, NX, MC, ctl.plan, ctl.duals, &ctl.have_plan, &ctl.failures,
+                               m->max_consecutive_fallbacks < 0 ? NC : m->max_consecutive_fallbacks,
+                               m->accept_inaccurate, &ctl.v, &m->iterations, &m->solve_time, &m->status);
+    if (solved < 0) return;
     if (solved) {
-        for (i = 0; i < NX; i++) ctl.plan[i] = LAT_SOLVER.solution->x[i];
-        for (i = 0; i < MC; i++) ctl.duals[i] = LAT_SOLVER.solution->y[i];
-        ctl.have_plan = 1;
-        ctl.failures = 0;
         J = LAT_SOLVER.info->obj_val + c;
         m->fallback = 0.0;
     } else {
         double Px_full[NX][NX];
         int k = 0;
-        limit = m->max_consecutive_fallbacks < 0 ? NC : m->max_consecutive_fallbacks;
-        ctl.failures++;
-        if (!ctl.have_plan || ctl.failures > limit) {
-            if (!ctl.have_plan)
-                snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d) and no feasible plan was found "
-                         "since the start", (int)status);
-            else
-                snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d) %d times in a row "
-                         "(max_consecutive_fallbacks = %d)", (int)status, ctl.failures, limit);
-            ctl.v.verdict = VERDICT_ERROR;
-            return;
-        }
         hold_shifted();
         memset(Px_full, 0, sizeof Px_full);
         for (j = 0; j < NX; j++) /* P from its CSC upper triangle */
@@ -399,9 +378,6 @@ static void sample(ModelVariables *m) {
             for (j = 0; j < NX; j++) J += 0.5 * ctl.plan[i] * Px_full[i][j] * ctl.plan[j];
         }
         m->fallback = 1.0;
-        snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d): holding the shifted previous plan "
-                 "(%d in a row)", (int)status, ctl.failures);
-        ctl.v.verdict = MODEL_CHECK_WARNING;
     }
     m->ddelta = clip(ctl.plan[0] - ctl.delta_prev, -dm, dm);
     m->delta_cmd = clip(ctl.delta_prev + m->ddelta, -am, am);

@@ -256,10 +256,9 @@ static void shift_plan(void) {
 }
 
 static void sample(ModelVariables *m, double v, double v_ref, double theta, double s) {
-    double W[4], G[NG][NG], a, J, started, solve_time;
+    double W[4], G[NG][NG], a, J;
     OSQPFloat Px[P_NNZ], q[NU], l[NC], u[NC], x0[NU];
-    int i, j, k = 0, solved, limit;
-    OSQPInt status;
+    int i, j, k = 0, solved;
     if (!(isfinite(v) && isfinite(v_ref) && isfinite(theta) && isfinite(s))) {
         snprintf(ctl.v.message, sizeof ctl.v.message, "inputs must be finite, got v=%g, v_ref=%g, theta=%g, s=%g", v,
                  v_ref, theta, s);
@@ -289,42 +288,17 @@ static void sample(ModelVariables *m, double v, double v_ref, double theta, doub
     } else {
         osqp_cold_start(&MPC_SOLVER);
     }
-    started = wall_seconds();
-    osqp_solve(&MPC_SOLVER);
-    solve_time = wall_seconds() - started;
-    status = MPC_SOLVER.info->status_val;
-    solved = status == OSQP_SOLVED || (m->accept_inaccurate && status == OSQP_SOLVED_INACCURATE);
-    m->iterations = (double)MPC_SOLVER.info->iter;
-    m->solve_time = solve_time;
-    m->status = (double)status;
+    solved = solve_with_policy(&MPC_SOLVER, NU, NC, ctl.plan, ctl.duals, &ctl.have_plan, &ctl.failures,
+                               m->max_consecutive_fallbacks < 0 ? NU : m->max_consecutive_fallbacks,
+                               m->accept_inaccurate, &ctl.v, &m->iterations, &m->solve_time, &m->status);
+    if (solved < 0) return;
     if (solved) {
-        for (i = 0; i < NU; i++) ctl.plan[i] = MPC_SOLVER.solution->x[i];
-        for (i = 0; i < NC; i++) ctl.duals[i] = MPC_SOLVER.solution->y[i];
-        ctl.have_plan = 1;
-        ctl.failures = 0;
         J = MPC_SOLVER.info->obj_val + G[NU][NU];
         m->fallback = 0.0;
     } else {
-        limit = m->max_consecutive_fallbacks < 0 ? NU : m->max_consecutive_fallbacks;
-        ctl.failures++;
-        if (!ctl.have_plan) {
-            snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d) and no feasible plan was found "
-                     "since the start", (int)status);
-            ctl.v.verdict = VERDICT_ERROR;
-            return;
-        }
-        if (ctl.failures > limit) {
-            snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d) %d times in a row "
-                     "(max_consecutive_fallbacks = %d)", (int)status, ctl.failures, limit);
-            ctl.v.verdict = VERDICT_ERROR;
-            return;
-        }
         shift_plan();
         J = plan_cost(G, ctl.plan);
         m->fallback = 1.0;
-        snprintf(ctl.v.message, sizeof ctl.v.message, "QP failed (OSQP status %d): holding the shifted previous plan "
-                 "(%d in a row)", (int)status, ctl.failures);
-        ctl.v.verdict = MODEL_CHECK_WARNING;
     }
     m->du = clip(ctl.plan[0], m->du_min, m->du_max);
     m->u = clip(ctl.u_prev + m->du, m->u_min, m->u_max);
