@@ -14,11 +14,14 @@ from pathlib import Path
 
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
     from cosim.fmubuild import build_all
+    from cosim.fmubuild.loop import build_loops
 
     results = build_all(names=args.names or None, force=args.force, jobs=args.jobs, platforms=args.platforms)
     for result in results:
         state = "built" if result.rebuilt else "up to date"
         print(f"{result.path}  ({state})")
+    for path, rebuilt in build_loops(args.platforms, force=args.force):
+        print(f"{path}  ({'built' if rebuilt else 'up to date'}: the compiled stepping loop)")
     return 0
 
 

@@ -242,7 +242,7 @@ def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: 
         _write_json(out / "run.json", metadata)
     run = _RunState(system, execution, recorder, metadata, out, child_reporter(), last_words)
     limits = spec.limits
-    guard = RunGuard(limits.run_timeout, limits.call_timeout, lambda: (execution.step_count, execution.time),
+    guard = RunGuard(limits.run_timeout, limits.call_timeout, execution.live_progress,
                      run.hard_stop if hard_stop else None, report=run.reporter)
     bar = _Progress(execution.total_steps, spec.name, progress)
     if run.reporter is not None:
@@ -329,6 +329,8 @@ class _RunState:
             rows_recorded=self.recorder.rows,
             results=[sink.path.name for sink in self.recorder.sinks],
         )
+        if execution.loop_engine:
+            self.metadata["loop"] = dict(execution.loop_engine)
         stats = execution.algorithm.loop_iterations
         if stats["steps"]:
             self.metadata["loops"]["iterations"] = {"steps": stats["steps"], "max": stats["max"],
@@ -350,6 +352,10 @@ class _RunState:
         """The run is stuck in a call that does not return: keep what was recorded, say why."""
         self.interrupted = status == "interrupted"
         started = self.metadata.get("started_at")
+        try:
+            self.execution.salvage()  # the rows the compiled loop recorded since Python last entered it
+        except Exception:  # noqa: BLE001 - the process ends next; keep what can be kept
+            pass
         try:
             self.recorder.simulation_ended(error)  # the partial chunk, and every sink closed
         except Exception:  # noqa: BLE001 - the process ends next; keep what can be kept

@@ -27,23 +27,29 @@ EMULATORS = {"aarch64-linux": ("qemu-aarch64", "Debian's qemu-user and libc6:arm
 
 def build_host(platform: Platform, source_dir: Path, build_dir: Path) -> Path:
     """The host executable for ``platform``, compiled if its source or compiler changed."""
-    from cosim.fmubuild.build import _fmi_header_dir, find_compiler
-
-    source = Path(source_dir) / HOST_SOURCE
-    if not source.is_file():
-        raise FMUBuildError(f"{source} not found: pass the fmus/ source folder")
     output = Path(build_dir) / "host" / platform.name / ("cosim_host.exe" if platform.system == "windows"
                                                           else "cosim_host")
-    native = platform == native_platform()
-    if native:
-        compiler = [find_compiler()[0], *HOST_CFLAGS]
+    libs = [] if platform.system == "windows" else ["-ldl", "-lm"] if platform == native_platform() else ["-lm"]
+    return compile_one_file(Path(source_dir) / HOST_SOURCE, output, platform, HOST_CFLAGS, libs, "the C host")
+
+
+def compile_one_file(source: Path, output: Path, platform: Platform, cflags: tuple[str, ...],
+                     libs: list[str], what: str) -> Path:
+    """Compile one C file into ``output`` for ``platform`` (the machine's C compiler for the native
+    platform, zig for the others) unless its source, flags and compiler are those of the last
+    build (a ``.input-hash`` file beside the output)."""
+    from cosim.fmubuild.build import _fmi_header_dir, find_compiler
+
+    if not source.is_file():
+        raise FMUBuildError(f"{source} not found: pass the fmus/ source folder")
+    if platform == native_platform():
+        compiler = [find_compiler()[0], *cflags]
         identity = find_compiler()[1]
     else:
         from cosim.fmubuild.cross import zig_command, zig_version
 
-        compiler = [c for c in zig_command(platform, HOST_CFLAGS, output) if not c.startswith("-Wl,-install_name")]
+        compiler = [c for c in zig_command(platform, cflags, output) if not c.startswith("-Wl,-install_name")]
         identity = f"zig {zig_version()}"
-    libs = [] if platform.system == "windows" else ["-ldl", "-lm"] if native else ["-lm"]
     digest = hashlib.sha256(source.read_bytes() + repr((compiler[1:], identity, libs)).encode()).hexdigest()
     stamp = output.with_name(output.name + ".input-hash")
     if output.is_file() and stamp.is_file() and stamp.read_text().strip() == digest:
@@ -52,7 +58,7 @@ def build_host(platform: Platform, source_dir: Path, build_dir: Path) -> Path:
     command = [*compiler, "-I", str(_fmi_header_dir()), str(source), "-o", str(output), *libs]
     result = subprocess.run(command, capture_output=True, text=True, timeout=600)
     if result.returncode != 0:
-        raise FMUBuildError(f"compiling the C host for {platform.name} failed:\n{(result.stderr + result.stdout).strip()}")
+        raise FMUBuildError(f"compiling {what} for {platform.name} failed:\n{(result.stderr + result.stdout).strip()}")
     for side in (output.with_suffix(".pdb"), output.with_suffix(".lib")):
         side.unlink(missing_ok=True)
     stamp.write_text(digest + "\n")

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import re
 import types
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 _MARK = " of participant "
 _LABEL = re.compile(r"^(?P<call>.+) of participant '(?P<participant>.*)'$")
@@ -47,8 +47,19 @@ def call_of(code_name: str) -> tuple[str, str] | None:
     return (match["participant"], match["call"]) if match else None
 
 
+# While the compiled stepping loop runs (it has no Python frames of its own), the function that
+# says which participant and call it is in (:meth:`cosim.master.compiled.CompiledLoop.current_call`).
+compiled_probe: Callable[[], tuple[str, str] | None] | None = None
+
+
 def call_in_progress(frame: types.FrameType | None) -> tuple[str, str] | None:
-    """The innermost labelled call on the stack of ``frame``: ``(participant, call)``, or None."""
+    """The innermost labelled call on the stack of ``frame``: ``(participant, call)``, or None;
+    in the compiled stepping loop, the call it is making."""
+    probe = compiled_probe
+    if probe is not None:
+        found = probe()
+        if found is not None:
+            return found
     while frame is not None:
         found = call_of(frame.f_code.co_name)
         if found is not None:

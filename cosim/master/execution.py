@@ -66,6 +66,8 @@ class Execution:
         self._initialized = False
         self.initialize_seconds = 0.0  # wall time of setup + initialisation (FMU loading)
         self.run_seconds = 0.0  # wall time of run() up to termination
+        self.compiled = None  # the compiled stepping loop while it runs
+        self.loop_engine: dict = {}  # which stepping loop ran: {"engine": "compiled"} or python with the reason
 
     def time_of(self, step: int) -> float:
         """Communication point of macro step ``step`` [s], computed in integer ticks."""
@@ -74,6 +76,21 @@ class Execution:
     @property
     def time(self) -> float:
         return self.time_of(self.step_count)
+
+    def live_progress(self) -> tuple[int, float]:
+        """``(steps completed, time)`` now, also while the compiled loop runs (read by the run
+        guard's thread)."""
+        compiled = self.compiled
+        step = compiled.live_step() if compiled is not None else self.step_count
+        return step, self.time_of(step)
+
+    def salvage(self) -> None:
+        """Hand what the compiled loop recorded to the observers and count its steps (the run is
+        stuck in a call and the process ends next)."""
+        compiled = self.compiled
+        if compiled is not None:
+            compiled.salvage()
+            self.step_count = compiled.live_step()
 
     def initialize(self) -> None:
         self.algorithm.initialize(self.time_of(0), to_seconds(self.stop_ticks))
@@ -90,6 +107,11 @@ class Execution:
             manipulator.step_commencing(k, t)
         t_next = self.time_of(k + 1)
         self.algorithm.do_step(k, t, t_next)
+        self.complete_step(k, t_next)
+
+    def complete_step(self, k: int, t_next: float) -> None:
+        """Macro step ``k`` has been taken: count and record it, unless a participant stopped
+        inside it (its request to terminate names an earlier time)."""
         request = self.termination
         if request is not None and request.time < t_next - 1e-9 * max(1.0, abs(t_next)):
             return  # a participant stopped inside this step: the step is not complete, nothing to record
@@ -97,6 +119,15 @@ class Execution:
             self.step_count = k + 1
             for observer in self.observers:
                 observer.step_complete(k + 1, t_next)
+
+    def _compiled_loop(self):
+        """The compiled stepping loop for this run and ``{"engine": ...}`` saying which loop runs
+        (and why not the compiled one); see :mod:`cosim.master.compiled`."""
+        from cosim.master.compiled import plan
+
+        compiled, why = plan(self.algorithm, self.observers, self.manipulators, self.start_ticks, self.step_ticks,
+                             self.total_steps)
+        return compiled, ({"engine": "compiled"} if compiled is not None else {"engine": "python", "reason": why})
 
     @property
     def termination(self):
@@ -112,6 +143,13 @@ class Execution:
         try:
             self.initialize()
             self.initialize_seconds = time.perf_counter() - started
+            compiled, self.loop_engine = self._compiled_loop()
+            if compiled is not None:
+                self.compiled = compiled
+                try:
+                    compiled.run(self, progress)
+                finally:
+                    self.compiled = None
             while self.step_count < self.total_steps and self.termination is None:
                 self.step()
                 if progress is not None:

@@ -93,6 +93,42 @@ class Recorder:
         self._sources = sources
         self._value_sources = value_sources
 
+    # -- the compiled stepping loop writes rows into the chunk (cosim.master.compiled) -----------
+
+    def chunk_columns(self) -> tuple[list[tuple[str, int]], list[tuple[str, int, str]]]:
+        """The sources of the chunk's columns after ``time``: Real ones as ``(participant, index of
+        its published Real outputs)``, the others as ``(participant, index of its other outputs,
+        FMI type)``, each in column order."""
+        algorithm = self._algorithm
+        real, value = [], []
+        for column in self._signals:
+            participant, variable = split_signal(self._sources_of[column], algorithm.names)
+            lane, index = algorithm.participants[participant].buffers.output_slot(variable)
+            if lane == "real":
+                real.append((participant, index))
+            else:
+                value.append((participant, index, self.types[column]))
+        return real, value
+
+    def chunk_buffer(self) -> np.ndarray:
+        """The Real chunk (rows x (1 + Real signals), ``time`` first) that rows are written into."""
+        return self._chunk
+
+    @property
+    def chunk_fill(self) -> int:
+        """Rows of the chunk filled so far."""
+        return self._fill
+
+    def take_rows(self, count: int, value_columns: list[list]) -> None:
+        """``count`` rows were written into the chunk after the filled ones; ``value_columns`` holds
+        their values of the other columns (as Python values). Writes the chunk out when it is full."""
+        for column, values in zip(self._value_chunk, value_columns):
+            column.extend(values)
+        self._fill += count
+        self.rows += count
+        if self._fill >= self.chunk_rows:
+            self._flush()
+
     def _record(self, time: float) -> None:
         row = self._chunk[self._fill]
         row[0] = time

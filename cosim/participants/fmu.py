@@ -463,6 +463,45 @@ class FMUParticipant:
         elif status > 1:
             self._raise(f"fmi{self.fmi_version}DoStep", status, t)
 
+    def compiled_unit(self):
+        """This FMU's part in the compiled stepping loop (:mod:`cosim.master.compiled`), or None
+        when the loop cannot step it (FMI 1.0, a String or Binary variable exposed)."""
+        from cosim.master.compiled import CALL_DO_STEP, CALL_GET, CALL_SET, CompiledUnit
+
+        if self.interface != "co-simulation" or self.fmi_version not in (2, 3) or self._exchange is None:
+            return None
+        functions = self._fmu._functions
+        plan = self._exchange.compiled_calls(functions)
+        if plan is None:
+            return None
+        set_calls, get_calls, in_map, out_map, value_slots = plan
+        address = lambda ref: ctypes.cast(ref, ctypes.c_void_p).value  # noqa: E731
+        flags = tuple(ctypes.addressof(flag) for flag in (self._event_needed, self._terminate_flag, self._early_return,
+                                                          self._last_time)) if self.fmi_version == 3 else (0, 0, 0, 0)
+        labels = self._call_labels()
+        self._errors_mark = self._log.error_count
+
+        def fail(call: int, group: int, status: int, t: float) -> None:
+            if call == CALL_DO_STEP:
+                self._raise(f"fmi{self.fmi_version}DoStep", status, t)
+            self._raise(self._exchange.call_name("Set" if call == CALL_SET else "Get", group), status)
+
+        def overrun(group: int) -> None:
+            raise self._exchange.overrun_error(group)
+
+        def terminated() -> None:
+            raise TerminationRequested(self.name, "fmi3DoStep", self._last_time.value)
+
+        def mark() -> None:
+            self._errors_mark = self._log.error_count
+
+        return CompiledUnit(
+            self.fmi_version, self._component.value if hasattr(self._component, "value") else self._component,
+            address(self._raw_step), flags, set_calls, get_calls, in_map, out_map, value_slots, fail,
+            lambda t: self._discarded(t, self._errors_mark), terminated, overrun,
+            self._exchange.read_values if value_slots else None, mark,
+            {CALL_SET: labels["set_inputs"], CALL_DO_STEP: labels["do_step"], CALL_GET: labels["get_outputs"]})
+
     def _discarded(self, t: float, errors_before: int) -> None:
         """doStep returned Discard: a request to terminate (fmi2Terminated), else an error. A
         request that comes with messages of status Error (pythonfmu reports a failed step so) is

@@ -200,16 +200,21 @@ class Exchange:
         self._get_calls = [(g, *call(g, "Get", real_out_ptr if self.fast_out else None)) for g in self.out_groups]
         self._set_calls = [(g, *call(g, "Set", real_in_ptr if self.fast_in else None)) for g in self.in_groups]
 
+    def overrun_error(self, position: int) -> ValueRangeError:
+        """The error for a getter (the ``position``-th output group) that wrote past its buffer."""
+        group, fn, _ = self._get_calls[position]
+        return ValueRangeError(self.name, ", ".join(group.names), None,
+                               f"{fn.__name__} wrote past the {group.n} values it was given: the FMU is "
+                               f"broken (memory past the buffer was overwritten; the run stops)")
+
     def get(self, raise_status) -> None:
         """Read every exposed output into the lanes; ``raise_status(function, status)`` on error."""
-        for group, fn, args in self._get_calls:
+        for position, (group, fn, args) in enumerate(self._get_calls):
             status = fn(*args)
             if status > 1:
                 raise_status(fn.__name__, status)
             if not self.fast_out and not group.guard_intact():
-                raise ValueRangeError(self.name, ", ".join(group.names), None,
-                                      f"{fn.__name__} wrote past the {group.n} values it was given: the FMU is "
-                                      f"broken (memory past the buffer was overwritten; the run stops)")
+                raise self.overrun_error(position)
         if self.fast_out:
             return
         real, values = self.buffers.outputs, self.buffers.output_values
@@ -219,6 +224,55 @@ class Exchange:
                 real[lane_index] = value
             else:
                 values[lane_index] = value
+
+    def read_values(self) -> None:
+        """Read the value lane (outputs that are not Real) from the getters' buffers, without a call."""
+        values = self.buffers.output_values
+        for group, index, lane, lane_index, _ in self.out_map:
+            if lane == "value":
+                values[lane_index] = group.read(index)
+
+    def call_name(self, verb: str, position: int) -> str:
+        """The FMI function of the ``position``-th ``Get`` or ``Set`` call (``fmi2GetReal``, ...)."""
+        return (self._get_calls if verb == "Get" else self._set_calls)[position][1].__name__
+
+    def compiled_calls(self, functions: dict):
+        """What the compiled loop needs to make this exchange's calls: ``(set calls, get calls,
+        in_map, out_map, value_slots)`` (:class:`cosim.master.compiled.CompiledUnit`), or None
+        when a group has no C buffer the loop handles (String, Binary, Clock) or an input is not Real."""
+        from cosim.master.compiled import GroupCall, c_type_code
+
+        def calls(groups: list[Group], verb: str, fast: bool, lane) -> list[GroupCall] | None:
+            result = []
+            for group in groups:
+                code = c_type_code(group.fmi_type, self.fmi_version)
+                if code is None:
+                    return None
+                fn = functions[function_name(self.fmi_version, group.fmi_type, verb)]
+                address = lane.ctypes.data if fast else ctypes.addressof(group.values)
+                result.append(GroupCall(ctypes.cast(fn, ctypes.c_void_p).value, group.vrs, group.n_vr, address,
+                                        group.n, code, ctypes.sizeof(group.ctype),
+                                        0 if fast else group._guard_len, _GUARD_BYTE))
+            return result
+
+        set_calls = calls(self.in_groups, "Set", self.fast_in, self.buffers.inputs)
+        get_calls = calls(self.out_groups, "Get", self.fast_out, self.buffers.outputs)
+        if set_calls is None or get_calls is None:
+            return None
+        position_in = {id(g): i for i, g in enumerate(self.in_groups)}
+        position_out = {id(g): i for i, g in enumerate(self.out_groups)}
+        in_map, out_map, value_slots = [], [], {}
+        for group, index, lane, lane_index, _ in self.in_map:
+            if lane != "real":
+                return None
+            if not self.fast_in:
+                in_map.append((position_in[id(group)], index, lane_index))
+        for group, index, lane, lane_index, _ in self.out_map:
+            if lane == "value":
+                value_slots[lane_index] = (position_out[id(group)], index)
+            elif not self.fast_out:
+                out_map.append((position_out[id(group)], index, lane_index))
+        return set_calls, get_calls, in_map, out_map, value_slots
 
     def set(self, raise_status, time: float | None = None) -> None:
         """Write every exposed input from the lanes into the FMU."""

@@ -74,12 +74,17 @@ def enable_fault_dump() -> None:
     isolated child's fault file, else to stderr. The labelled calls name participant and call."""
     import faulthandler
 
+    from cosim.master import compiled
+
     path = os.environ.get(FAULT_ENV)
     if path:
-        faulthandler.enable(open(path, "w"), all_threads=False)  # noqa: SIM115 - open for the process' life
+        dump = open(path, "w")  # noqa: SIM115 - open for the process' life
+        faulthandler.enable(dump, all_threads=False)
+        compiled.crash_fd = dump.fileno()  # the compiled loop's crash note goes there too
     elif sys.stderr is not None:
         try:
             faulthandler.enable(sys.stderr, all_threads=False)
+            compiled.crash_fd = sys.stderr.fileno()
         except (ValueError, OSError):  # stderr without a file descriptor (an embedding application)
             pass
 
