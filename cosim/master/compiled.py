@@ -371,11 +371,11 @@ class CompiledLoop:
         """Step ``execution`` from its step count to its end (see :class:`CompiledLoop`)."""
         from cosim.master import calls
 
-        loop, recorder, algorithm = self.loop, self.recorder, self.algorithm
+        loop, recorder = self.loop, self.recorder
         loop.k = execution.step_count
         while True:
             loop.fill = recorder.chunk_fill
-            start = self._entry_fill = loop.fill
+            self._entry_fill = loop.fill
             for unit in self.units.values():
                 if unit.mark is not None:
                     unit.mark()
