@@ -29,6 +29,7 @@ from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master.connections import split_signal
 from cosim.master.execution import Execution
 from cosim.observers import CsvSink, ParquetSink, Recorder
+from cosim.observers.recorder import MEMORY_BUDGET
 from cosim.runtime.guard import RunGuard
 from cosim.runtime.isolate import child_reporter
 from cosim.runtime.lock import OutputLock
@@ -236,6 +237,8 @@ def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: 
     metadata = _metadata_of(system, algorithm, overrides)
     types = signal_types(system)
     recorder = Recorder(algorithm, system.recorded, [], chunk_rows=chunk_rows, types=types, aliases=system.aliases)
+    if out is not None:
+        recorder.memory_budget = MEMORY_BUDGET  # flat memory: the files hold every row
     execution = Execution(algorithm, spec.time.start, spec.time.stop, [recorder])  # checks the time grid
     if out is not None:
         recorder.sinks = _open_sinks(out, recorder.columns, types, formats)
@@ -267,14 +270,31 @@ def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: 
     finally:
         bar.close()
         run.finish(error, _time.perf_counter() - wall)
-    result = RunResult(recorder.frame, metadata, out, error)
+    result = RunResult(_frame_of(recorder, out), metadata, out, error)
     if error is None and spec.metrics is not None:
         from cosim.report.metrics import compute_metrics
 
-        result.metrics = compute_metrics(recorder.columns_data(), system, spec.metrics)  # no pandas needed
+        if recorder.spilled:
+            columns = {c: v.to_numpy() for c, v in result.frame.items()}
+        else:
+            columns = recorder.columns_data()  # no pandas needed
+        result.metrics = compute_metrics(columns, system, spec.metrics)
         if out is not None:
             _write_json(out / "metrics.json", result.metrics)
     return result
+
+
+def _frame_of(recorder: Recorder, out: Path | None):
+    """What makes the run's DataFrame: from the recorder's rows, or, when they outgrew its memory
+    budget, from the result files (Parquet when written: it reads back faster)."""
+    def frame():
+        if not recorder.spilled:
+            return recorder.frame()
+        from cosim.report.results import read_results
+
+        parquet = out / "results.parquet"
+        return read_results(parquet if parquet.is_file() else out)
+    return frame
 
 
 def _open_sinks(out: Path, columns: list[str], types: dict[str, str], formats: tuple[str, ...]) -> list:
@@ -378,7 +398,7 @@ class _RunState:
             self.reporter(finished=True)
         if self.last_words is not None:
             try:
-                self.last_words(RunResult(self.recorder.frame(), self.metadata, self.out, error))
+                self.last_words(RunResult(_frame_of(self.recorder, self.out)(), self.metadata, self.out, error))
             except Exception as exc:  # noqa: BLE001 - the process ends next
                 where += f" (the results could not be handed on: {exc})"
         print(f"cosim: {error}: the call did not return, so the process ends here{where}", file=sys.stderr,

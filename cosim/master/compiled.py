@@ -303,11 +303,15 @@ class CompiledLoop:
 
     def _recording(self, loop: _Loop) -> None:
         recorder, algorithm = self.recorder, self.algorithm
+        self._value_kinds = []
+        if recorder is None:  # nothing recorded: real_chunk stays NULL
+            loop.chunk_rows = 1
+            return
         real, value = recorder.chunk_columns()
         index = {n: i for i, n in enumerate(algorithm.names)}
         sources = [_address(algorithm._outputs[index[p]], j) for p, j in real]
         self._real_sources = (ctypes.c_void_p * max(len(sources), 1))(*sources)
-        value_sources, codes, self._value_kinds = [], [], []
+        value_sources, codes = [], []
         for participant, j, fmi_type in value:
             unit = self.units[index[participant]]
             group, element = unit.value_slots[j]
@@ -351,7 +355,7 @@ class CompiledLoop:
     def _absorb(self, start: int) -> None:
         """Hand the rows C recorded since ``start`` to the recorder (typed values as Python values)."""
         end = self.loop.fill
-        if end == start:
+        if end == start or self.recorder is None:
             return
         columns = []
         for j, fmi_type in enumerate(self._value_kinds):
@@ -374,7 +378,7 @@ class CompiledLoop:
         loop, recorder = self.loop, self.recorder
         loop.k = execution.step_count
         while True:
-            loop.fill = recorder.chunk_fill
+            loop.fill = recorder.chunk_fill if recorder is not None else 0
             self._entry_fill = loop.fill
             for unit in self.units.values():
                 if unit.mark is not None:
@@ -447,15 +451,15 @@ def _reason(algorithm, observers, manipulators, units, stop_ticks) -> str | None
     if manipulators:
         return "the execution has manipulators"
     recorders = [o for o in observers if hasattr(o, "chunk_columns")]
-    if len(recorders) != 1 or len(observers) != 1:
-        return "the observers are not exactly one recorder"
+    if len(recorders) != len(observers) or len(recorders) > 1:
+        return "the observers are not one recorder (or none)"
     if not units:
         return "no participant is an FMU the loop can step"
     for i, unit in units.items():
         if unit.value_slots and algorithm._outputs[i] is not algorithm._plist[i].buffers.outputs:
             return f"participant '{algorithm.names[i]}' steps every n > 1 steps and has outputs that are not Real"
     index = {n: i for i, n in enumerate(algorithm.names)}
-    for participant, _, _ in recorders[0].chunk_columns()[1]:
+    for participant, _, _ in (recorders[0].chunk_columns()[1] if recorders else ()):
         if index[participant] not in units:
             return f"a recorded column of participant '{participant}' is not a Real value"
     if stop_ticks >= 2 ** 53:
@@ -485,4 +489,5 @@ def plan(algorithm, observers, manipulators, start_ticks: int, step_ticks: int, 
         if mode == "compiled":
             raise CompiledLoopUnavailable(f"{ENV}=compiled, but the compiled loop cannot run this system: {why}")
         return None, why
-    return CompiledLoop(library, algorithm, observers[0], units, start_ticks, step_ticks, total_steps), ""
+    recorder = observers[0] if observers else None
+    return CompiledLoop(library, algorithm, recorder, units, start_ticks, step_ticks, total_steps), ""

@@ -6,6 +6,11 @@ binaries) in lists of exact Python values, so an Int64 or UInt64 keeps all its d
 chunk is handed to the sinks as a :class:`Block`, and the partial last chunk when the run ends
 (successfully or not). :meth:`Recorder.frame` returns every row as a pandas DataFrame with a
 ``time`` column and one column per signal, each of its type's dtype.
+
+Memory stays flat however long the run: with a ``memory_budget`` (the runner sets
+:data:`MEMORY_BUDGET` when results go to files) the chunks written out are kept in memory only
+while they fit in it; past it they are dropped (:attr:`Recorder.spilled`) and whoever needs every
+row reads it from the result files (:func:`cosim.report.results.read_results`).
 """
 
 from __future__ import annotations
@@ -20,6 +25,13 @@ from cosim.master.connections import split_signal
 from cosim.master.shield import shielded
 from cosim.master.values import FMI_TYPES
 from cosim.observers.sinks import ResultSink
+
+MEMORY_BUDGET = 8 * 2**20  # bytes of written rows kept in memory beside the result files
+_VALUE_BYTES = 40  # what a Python int / bool / str of a value column costs, roughly, per row
+
+
+class RowsOnDiskError(RuntimeError):
+    """The rows outgrew the recorder's memory budget: they are in the result files only."""
 
 
 @dataclass
@@ -73,6 +85,10 @@ class Recorder:
                 self.layout.append(("value", n_value))
                 n_value += 1
         self._chunks: list[Block] = []
+        self.memory_budget: int | None = None  # None: keep every row in memory
+        self.spilled = False  # rows were dropped from memory (they are in the result files)
+        self._kept_bytes = 0
+        self._row_bytes = 8 * n_real + _VALUE_BYTES * n_value
         self._chunk = np.empty((chunk_rows, n_real))
         self._value_chunk: list[list] = [[] for _ in range(n_value)]
         self._fill = 0
@@ -149,7 +165,7 @@ class Recorder:
         with shielded():  # an interrupt waits until every sink has the chunk
             block = Block(self._chunk[: self._fill].copy(), self._value_chunk, self.layout)
             self._value_chunk = [[] for _ in self._value_chunk]
-            self._chunks.append(block)
+            self._keep(block)
             self._fill = 0
             for sink in self.sinks:  # every sink gets the chunk, even if another one fails
                 try:
@@ -158,6 +174,17 @@ class Recorder:
                     first = first or exc
         if first is not None:
             raise first
+
+    def _keep(self, block: Block) -> None:
+        """Keep a written chunk in memory while the kept rows fit in the budget."""
+        if self.spilled:
+            return
+        self._kept_bytes += len(block) * self._row_bytes
+        if self.memory_budget is not None and self._kept_bytes > self.memory_budget:
+            self._chunks.clear()
+            self.spilled = True
+            return
+        self._chunks.append(block)
 
     def simulation_initialized(self, step: int, time: float) -> None:
         self._bind()
@@ -183,6 +210,9 @@ class Recorder:
             raise first
 
     def _blocks(self) -> list[Block]:
+        if self.spilled:
+            raise RowsOnDiskError(f"the {self.rows} rows outgrew the recorder's memory budget of "
+                                  f"{self.memory_budget} bytes; read them from the result files")
         pending = [Block(self._chunk[: self._fill], self._value_chunk, self.layout)] if self._fill else []
         return self._chunks + pending
 

@@ -2,7 +2,9 @@
 
 ``results.csv`` holds numbers and text; ``run.json`` says the FMI type of every column
 (``types``), so integers come back exactly (an Int64 or UInt64 keeps all its digits), booleans as
-booleans, Binary columns as bytes and String columns as strings (an empty string stays empty).
+booleans, Binary columns as bytes and String columns as strings (an empty string stays empty);
+floats are parsed round-trip exact (the file has ``repr`` precision), so a frame read back equals
+the one recorded, bit for bit.
 Without a ``run.json`` (a file from elsewhere) pandas' own inference is used. ``results.parquet``
 carries its types itself: pandas reads it as it is.
 """
@@ -60,7 +62,7 @@ def read_results(path: Path | str):
     types = column_types(csv.parent)
     text_columns = {c: str for c, t in types.items() if t in FMI_TYPES and FMI_TYPES[t].kind != "Real"}
     frame = pd.read_csv(csv, dtype=text_columns or None, keep_default_na=not text_columns,
-                        na_values=[] if text_columns else None)
+                        na_values=[] if text_columns else None, float_precision="round_trip")
     for column, fmi_type in types.items():
         if column in frame.columns and column in text_columns:
             frame[column] = _convert(frame[column].tolist(), fmi_type)

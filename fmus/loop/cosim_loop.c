@@ -135,7 +135,7 @@ typedef struct {
     const double **real_sources;
     const void **value_sources;
     const int32_t *value_ctypes;
-    double *real_chunk;      /* chunk_rows x (1 + n_real) */
+    double *real_chunk;      /* chunk_rows x (1 + n_real); NULL: no recorder */
     int64_t *value_chunk;    /* chunk_rows x n_value; UInt64 as its bit pattern, Booleans 0 / 1 */
     int64_t fill, chunk_rows;
     /* where step k stands: unit pos, stage 0 check inputs, 1 set + doStep, 2 get, 3 transfers */
@@ -358,6 +358,7 @@ static int step_unit(cl_loop *L, cl_unit *u, double t, double h) {
 }
 
 static void record(cl_loop *L, double time) {
+    if (L->real_chunk == NULL) return; /* nothing is recorded */
     double *row = L->real_chunk + L->fill * (1 + L->n_real);
     row[0] = time;
     for (int32_t j = 0; j < L->n_real; j++) row[1 + j] = *L->real_sources[j];
