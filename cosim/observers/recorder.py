@@ -26,7 +26,7 @@ from cosim.master.shield import shielded
 from cosim.master.values import FMI_TYPES
 from cosim.observers.sinks import ResultSink
 
-MEMORY_BUDGET = 8 * 2**20  # bytes of written rows kept in memory beside the result files
+MEMORY_BUDGET = 2 * 2**20  # bytes of written rows kept in memory beside the result files
 _VALUE_BYTES = 40  # what a Python int / bool / str of a value column costs, roughly, per row
 
 

@@ -102,10 +102,12 @@ class ParquetSink:
 
     A Parquet file is readable only once its footer is written, at the end. So each chunk goes to
     ``results.parquet.parts/part-000000.parquet`` (written under a temporary name and renamed:
-    a part is complete or absent), and :meth:`close` merges the parts, in order, into
-    ``results.parquet`` and removes the folder. After a crash (SIGKILL, a segfault) the parts
-    folder remains with every full chunk: ``pandas.read_parquet("results.parquet.parts")`` reads
-    it as one table, as does :func:`cosim.report.results.read_results`.
+    a part is complete or absent). The chunks also stream, in row groups of about
+    :data:`ROW_GROUP_BYTES`, into ``results.parquet.tmp``, which :meth:`close` finishes, renames to
+    ``results.parquet`` and then removes the parts: memory holds one row group however long the
+    run. After a crash (SIGKILL, a segfault) the parts folder remains with every full chunk:
+    ``pandas.read_parquet("results.parquet.parts")`` reads it as one table, as does
+    :func:`cosim.report.results.read_results`, and :func:`merge_parquet_parts` merges it.
     """
 
     def __init__(self, path: Path, columns: list[str], types: Mapping[str, str] | None = None):
@@ -125,6 +127,14 @@ class ParquetSink:
         self._schema = pa.schema(list(zip(columns, self._types)))
         self._count = 0
         self._closed = False
+        self._group: list = []  # tables of the row group being collected
+        self._group_rows = 0
+        self._group_limit = max(1, ROW_GROUP_BYTES // (8 * max(1, len(columns))))
+        self._stream_path = self.path.with_name(self.path.name + ".tmp")
+        try:
+            self._stream = pq.ParquetWriter(self._stream_path, self._schema)
+        except OSError as exc:
+            raise ResultsWriteError(self._stream_path, exc) from None
 
     def _part(self, index: int) -> Path:
         return self.parts / f"part-{index:06d}.parquet"
@@ -144,13 +154,50 @@ class ParquetSink:
             tmp.unlink(missing_ok=True)
             raise ResultsWriteError(target, exc) from None
         self._count += 1
+        self._group.append(table)
+        self._group_rows += table.num_rows
+        if self._group_rows >= self._group_limit:
+            self._write_group()
+
+    def _write_group(self) -> None:
+        if not self._group or self._stream is None:
+            return
+        try:
+            self._stream.write_table(_concat(self._group))
+        except OSError:  # the parts are complete: close() merges them instead
+            self._stream = None
+        self._group, self._group_rows = [], 0
 
     def close(self) -> None:
-        """Merge the parts into ``results.parquet`` (the parts stay if that fails)."""
+        """Finish ``results.parquet`` from the stream, else merge the parts into it (the parts
+        stay if that fails too)."""
         if self._closed:
             return
         self._closed = True
+        self._write_group()
+        stream, self._stream = self._stream, None
+        if stream is not None:
+            try:
+                if self._count == 0:
+                    stream.write_table(self._schema.empty_table())
+                stream.close()
+                os.replace(self._stream_path, self.path)
+                shutil.rmtree(self.parts, ignore_errors=True)
+                return
+            except OSError:
+                pass
+        self._stream_path.unlink(missing_ok=True)
         merge_parquet_parts(self.path, self._schema)
+
+
+ROW_GROUP_BYTES = 2 * 2**20  # about this many bytes (8 per value) per row group of results.parquet
+ROW_GROUP_ROWS = 65536  # rows per row group of a merged results.parquet
+
+
+def _concat(tables: list):
+    import pyarrow as pa
+
+    return tables[0] if len(tables) == 1 else pa.concat_tables(tables)
 
 
 def merge_parquet_parts(path: Path, schema=None) -> bool:
@@ -170,8 +217,17 @@ def merge_parquet_parts(path: Path, schema=None) -> bool:
     try:
         if schema is not None:
             with pq.ParquetWriter(tmp, schema) as writer:
-                for part in parts:
-                    writer.write_table(pq.read_table(part, schema=schema))
+                batch, rows = [], 0
+                for part in parts:  # row groups of about ROW_GROUP_ROWS rows, not one per chunk
+                    with pq.ParquetFile(part) as reader:
+                        table = reader.read().cast(schema)
+                    batch.append(table)
+                    rows += table.num_rows
+                    if rows >= ROW_GROUP_ROWS:
+                        writer.write_table(_concat(batch))
+                        batch, rows = [], 0
+                if batch or not parts:
+                    writer.write_table(_concat(batch) if batch else schema.empty_table())
             os.replace(tmp, path)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
