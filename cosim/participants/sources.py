@@ -22,8 +22,10 @@ their outputs hold the values at ``t + h``.
 from __future__ import annotations
 
 import bisect
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
@@ -126,29 +128,74 @@ def typed_values(values, fmi_type: str, where: str) -> tuple:
 def read_csv_profile(path: Path, column: str, time_column: str = "time",
                      interpolation: Interpolation = "linear", fmi_type: str = "Float64"):
     """Read one column of a CSV table as a profile of ``fmi_type`` (a :class:`Profile` for Real
-    types, else a :class:`HeldProfile`); ValueError naming the file on problems."""
-    import pandas as pd
+    types, else a :class:`HeldProfile`); ValueError naming the file on problems.
 
+    The table is read with the ``csv`` module (no pandas: a run starts faster) and kept per
+    process while the file is unchanged, so the columns of one road file and the runs of a sweep
+    read it once. A Real field that is empty is NaN (as pandas reads it), and then refused."""
     from cosim.master.values import FMI_TYPES
 
     real = FMI_TYPES[fmi_type].kind == "Real"
-    try:
-        table = pd.read_csv(path, keep_default_na=real, dtype=None if real else {column: object})
-    except FileNotFoundError:
-        raise ValueError(f"CSV file not found: {path}") from None
-    except Exception as exc:
-        raise ValueError(f"cannot read CSV file {path}: {exc}") from exc
+    header, columns = _csv_table(Path(path))
     for name in (time_column, column):
-        if name not in table.columns:
-            raise ValueError(f"{path} has no column '{name}' (columns: {', '.join(map(str, table.columns))})")
+        if name not in header:
+            raise ValueError(f"{path} has no column '{name}' (columns: {', '.join(header)})")
     try:
-        times = table[time_column].to_numpy(float)
+        times = _floats(columns[header.index(time_column)])
+        values = columns[header.index(column)]
         if real:
-            return Profile(times, table[column].to_numpy(float), interpolation)
-        raw = [_exact_text(v, FMI_TYPES[fmi_type].kind) for v in table[column].tolist()]
+            return Profile(times, _floats(values), interpolation)
+        raw = [_exact_text(v, FMI_TYPES[fmi_type].kind) for v in values]
         return HeldProfile(tuple(times), typed_values(raw, fmi_type, f"{path}: column '{column}'"))
     except ValueError as exc:
         raise ValueError(f"{path}: column '{column}' over '{time_column}': {exc}") from exc
+
+
+def _floats(fields: Sequence[str]) -> np.ndarray:
+    """CSV fields as float64 (an empty field is NaN); ValueError naming the first that is not a number."""
+    try:
+        return np.array([float(f) if f.strip() else math.nan for f in fields], dtype=float)
+    except ValueError:
+        bad = next(f for f in fields if f.strip() and not _is_number(f))
+        raise ValueError(f"could not convert string to float: {bad!r}") from None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+def _csv_table(path: Path) -> tuple[list[str], list[list[str]]]:
+    """(header, columns as lists of fields) of a CSV file, cached while its size and mtime stay."""
+    try:
+        stat = path.stat()
+    except FileNotFoundError:
+        raise ValueError(f"CSV file not found: {path}") from None
+    except OSError as exc:
+        raise ValueError(f"cannot read CSV file {path}: {exc}") from exc
+    return _read_csv_table(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+
+
+@lru_cache(maxsize=16)
+def _read_csv_table(path: str, size: int, mtime_ns: int) -> tuple[list[str], list[list[str]]]:
+    import csv
+
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as stream:
+            rows = [row for row in csv.reader(stream) if row]
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"cannot read CSV file {path}: {exc}") from exc
+    if not rows:
+        raise ValueError(f"cannot read CSV file {path}: it is empty")
+    header = [h.strip() for h in rows[0]]
+    width = len(header)
+    for number, row in enumerate(rows[1:], start=2):
+        if len(row) != width:
+            raise ValueError(f"cannot read CSV file {path}: line {number} has {len(row)} fields, the header {width}")
+    return header, [list(column) for column in zip(*rows[1:])] if len(rows) > 1 else [[] for _ in header]
 
 
 def _exact_text(value, kind: str):

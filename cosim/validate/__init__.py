@@ -20,7 +20,14 @@ from cosim.description.run import Limits
 from cosim.runtime.guard import InterruptOnSignals
 from cosim.runtime.lock import OutputLock
 from cosim.validate.criteria import evaluate
-from cosim.validate.execute import RunOutcome, run_dask, run_in_process, run_local
+from cosim.validate.execute import (
+    LocalWorkers,
+    RunOutcome,
+    run_dask,
+    run_in_process,
+    run_local,
+    warm_modules,
+)
 from cosim.validate.report import (
     Verdict,
     counts,
@@ -108,14 +115,24 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
 
         suite = replace(suite, runs=tuple(replace(t, limits=override(t.limits)) for t in suite.runs),
                         limits=override(suite.limits))
-    check_suite(suite)
-    out = Path(out)
-    with OutputLock(out, "validate"):
-        return _run_checked_suite(suite, out, workers, dask, resume, progress, started)
+    # The local workers start now, so that their start (a fresh interpreter, the imports) overlaps
+    # the checking of every run below.
+    pool = LocalWorkers(workers, warm_modules(suite.runs)) if not dask and workers > 0 else None
+    failed = True
+    try:
+        check_suite(suite)
+        out = Path(out)
+        with OutputLock(out, "validate"):
+            result = _run_checked_suite(suite, out, workers, dask, resume, progress, started, pool)
+        failed = False
+        return result
+    finally:
+        if pool is not None:
+            pool.close(kill=failed)
 
 
 def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, resume: bool, progress: bool,
-                       started: float) -> SuiteResult:
+                       started: float, pool: LocalWorkers | None = None) -> SuiteResult:
     (out / "runs").mkdir(parents=True, exist_ok=True)
     outcomes: dict[str, RunOutcome] = {}
     todo: list[RunTask] = []
@@ -129,9 +146,25 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
     by_label = {t.label: t for t in suite.runs}
     bar = _progress(len(todo), suite.name, progress)
 
+    verdicts_of: dict[str, list[Verdict]] = {}
+    frames: dict[str, Any] = {}  # of the runs with a failed criterion: the report plots them
+
+    def judge(task: RunTask, outcome: RunOutcome) -> None:
+        """The verdicts of one run, as soon as its outcome is in (while the others still run)."""
+        wall = float(outcome.metadata.get("wall_time_s", 0.0) or 0.0)
+        if outcome.status == "ok":
+            frame = outcome.frame()
+            results = [evaluate(c, frame) for c in suite.criteria]
+            verdicts_of[task.label] = verdicts_for(task.label, task.digest, suite.criteria, results, None, wall)
+            if any(v.status == "fail" for v in verdicts_of[task.label]):
+                frames[task.label] = frame
+        else:
+            verdicts_of[task.label] = verdicts_for(task.label, task.digest, suite.criteria, None, outcome.error, wall)
+
     def on_outcome(outcome: RunOutcome) -> None:
         _store(out, by_label[outcome.label], outcome)
         outcomes[outcome.label] = outcome
+        judge(by_label[outcome.label], outcome)
         if bar is not None:
             bar.update(1)
 
@@ -142,22 +175,15 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
             elif workers <= 0:
                 run_in_process(todo, on_outcome)
             else:
-                run_local(todo, workers, on_outcome)
+                run_local(todo, workers, on_outcome, pool)
     finally:
         if bar is not None:
             bar.close()
     verdicts: list[Verdict] = []
-    frames: dict[str, Any] = {}
-    for task in suite.runs:
-        outcome = outcomes[task.label]
-        wall = float(outcome.metadata.get("wall_time_s", 0.0) or 0.0)
-        if outcome.status == "ok":
-            frame = outcome.frame()
-            frames[task.label] = frame
-            results = [evaluate(c, frame) for c in suite.criteria]
-            verdicts.extend(verdicts_for(task.label, task.digest, suite.criteria, results, None, wall))
-        else:
-            verdicts.extend(verdicts_for(task.label, task.digest, suite.criteria, None, outcome.error, wall))
+    for task in suite.runs:  # in the suite's order, whatever order the runs ended in
+        if task.label not in verdicts_of:  # reused from an earlier run of the suite (--resume)
+            judge(task, outcomes[task.label])
+        verdicts.extend(verdicts_of[task.label])
     elapsed = time.perf_counter() - started
     _write_reports(out, suite, verdicts, frames, elapsed, len(todo), reused)
     return SuiteResult(suite, verdicts, out, elapsed, len(todo), reused)

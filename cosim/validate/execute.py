@@ -119,11 +119,71 @@ def _leave_last_words(task: RunTask, outcome: RunOutcome) -> None:
         tmp.replace(target)
 
 
-def _worker_started(mailbox: str) -> None:
-    """Initializer of every local worker: die with the suite's process, and say who we are."""
+def _worker_started(mailbox: str, warm: tuple[str, ...] = ()) -> None:
+    """Initializer of every local worker: die with the suite's process, say who we are, and pay
+    the imports the runs need now (``warm``: module names), before the first run arrives."""
+    import importlib
+
     os.environ[MAILBOX_ENV] = mailbox
     die_with_parent()
     (Path(mailbox) / f"worker-{os.getpid()}").touch()
+    for module in warm:
+        try:
+            importlib.import_module(module)
+        except ImportError:  # the run that needs it reports it
+            pass
+
+
+WARM_MODULES = ("cosim.runner", "cosim.system", "cosim.validate.suite", "cosim.participants.fmu", "fmpy.fmi2",
+                "fmpy.fmi3", "pandas", "pyarrow.parquet")
+
+
+def warm_modules(tasks: Iterable[RunTask]) -> tuple[str, ...]:
+    """What a worker imports before its first run: cosim's run path, pandas and pyarrow (the
+    outcome's Parquet), and the built-in controllers the tasks' run files name."""
+    import re
+
+    from controllers.registry import BUILTIN
+
+    named = set()
+    for task in tasks:
+        named.update(re.findall(r"controller:\s*[\"']?([A-Za-z_][\w]*)", task.run_text))
+    return WARM_MODULES + tuple(b.module for b in BUILTIN if b.name in named)
+
+
+def _warm_up() -> int:
+    return os.getpid()
+
+
+class LocalWorkers:
+    """Local worker processes started before the suite needs them (``warm``: the modules they
+    import at start), so that starting them overlaps the suite's checking; reused by
+    :func:`run_local`, which replaces the pool when a crash breaks it."""
+
+    def __init__(self, workers: int, warm: tuple[str, ...] = ()):
+        self.workers, self.warm = workers, warm
+        self._folder = tempfile.TemporaryDirectory(prefix="cosim-workers-")
+        self.mailbox = Path(self._folder.name)
+        self.executor = self.new_pool()
+        for _ in range(workers):  # one submission per worker starts every process now
+            self.executor.submit(_warm_up)
+
+    def new_pool(self) -> ProcessPoolExecutor:
+        # spawn: a clean interpreter per worker, as on a Dask cluster (no inherited FMU state).
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_worker_started, initargs=(str(self.mailbox), self.warm))
+
+    def close(self, kill: bool = False) -> None:
+        if kill:
+            _kill_workers(self.mailbox)
+        self.executor.shutdown(wait=True, cancel_futures=True)
+        self._folder.cleanup()
+
+    def __enter__(self) -> LocalWorkers:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close(kill=exc[0] is not None)
 
 
 def die_with_parent() -> None:
@@ -156,12 +216,6 @@ def die_with_parent() -> None:
 def _crashed(task: RunTask, detail: str) -> RunOutcome:
     return RunOutcome(task.digest, task.label, "crashed",
                       {"type": "WorkerCrashed", "message": f"the worker process died during the run ({detail})"})
-
-
-def _pool(workers: int, mailbox: Path) -> ProcessPoolExecutor:
-    # spawn: a clean interpreter per worker, as on a Dask cluster (no inherited FMU state).
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_started, initargs=(str(mailbox),))
 
 
 def _alone_entry(task: RunTask, mailbox: str, connection) -> None:
@@ -240,62 +294,76 @@ def _kill_workers(mailbox: Path) -> None:
             pass
 
 
-def run_local(tasks: Iterable[RunTask], workers: int, on_outcome: Callable[[RunOutcome], None]) -> None:
-    """Run tasks on ``workers`` local processes; a crash or a hang affects only its own run.
+def run_local(tasks: Iterable[RunTask], workers: int, on_outcome: Callable[[RunOutcome], None],
+              pool: LocalWorkers | None = None) -> None:
+    """Run tasks on ``workers`` local processes (those of ``pool`` if given, else started here);
+    a crash or a hang affects only its own run.
 
     A worker whose run ends the process (a crash, or a hang the run guard ends) breaks the pool:
     the runs in flight are taken from the mailbox where that run left its last words, or re-run
     alone in a process of their own to learn how they end. A run past its deadline
     (:func:`_deadline`) has its worker killed. However this process ends, its workers end too.
     """
+    tasks = list(tasks)
+    if pool is None:
+        with LocalWorkers(workers, warm_modules(tasks)) as own:
+            return run_local(tasks, workers, on_outcome, own)
     pending = deque(tasks)
-    with tempfile.TemporaryDirectory(prefix="cosim-workers-") as folder:
-        mailbox = Path(folder)
-        executor = _pool(workers, mailbox)
-        in_flight: dict[Any, tuple[RunTask, float | None]] = {}
-        try:
-            while pending or in_flight:
-                while pending and len(in_flight) < workers:
-                    task = pending.popleft()
-                    deadline = _deadline(task)
-                    in_flight[executor.submit(execute_task, task)] = (
-                        task, None if deadline is None else time.monotonic() + deadline)
-                timeouts = [d - time.monotonic() for _, d in in_flight.values() if d is not None]
-                done, _ = wait(list(in_flight), timeout=max(0.0, min(timeouts)) if timeouts else None,
-                               return_when=FIRST_COMPLETED)
-                suspects, late = [], []
-                for future in done:
-                    task, _ = in_flight.pop(future)
-                    try:
-                        on_outcome(future.result())
-                    except BrokenProcessPool:
-                        suspects.append(task)
-                now = time.monotonic()
-                late = [f for f, (_, d) in in_flight.items() if d is not None and now >= d]
-                if late:
-                    _kill_workers(mailbox)
-                    for future in late:
-                        task, _ = in_flight.pop(future)
-                        on_outcome(_timed_out(task, task.limits.run_timeout))
-                if suspects or late:
-                    # The pool is broken: every run still in flight is a suspect too.
-                    suspects.extend(t for t, _ in in_flight.values())
-                    in_flight.clear()
-                    _kill_workers(mailbox)
-                    executor.shutdown(wait=True, cancel_futures=True)
-                    for task in suspects:
-                        words = _mailbox_file(mailbox, task)
-                        if words.exists():
-                            on_outcome(pickle.loads(words.read_bytes()))
-                        else:
-                            on_outcome(_run_alone(task, mailbox, _deadline(task)))
-                    for stale in mailbox.glob("worker-*"):
-                        stale.unlink()
-                    executor = _pool(workers, mailbox)
-        finally:
-            if in_flight or pending:  # interrupted: do not wait for runs nobody will read
+    workers = pool.workers
+    mailbox = pool.mailbox
+    executor = pool.executor
+    in_flight: dict[Any, tuple[RunTask, float | None]] = {}
+    try:
+        while pending or in_flight:
+            broken = False
+            while pending and len(in_flight) < workers:
+                task = pending.popleft()
+                deadline = _deadline(task)
+                try:
+                    future = executor.submit(execute_task, task)
+                except BrokenProcessPool:  # a worker died since the last look: recover below
+                    pending.appendleft(task)
+                    broken = True
+                    break
+                in_flight[future] = (task, None if deadline is None else time.monotonic() + deadline)
+            timeouts = [d - time.monotonic() for _, d in in_flight.values() if d is not None]
+            done, _ = wait(list(in_flight), timeout=0.0 if broken else max(0.0, min(timeouts)) if timeouts else None,
+                           return_when=FIRST_COMPLETED)
+            if broken and not done:  # every run in flight died with the pool: find out how
+                done = set(in_flight)
+                wait(done)
+            suspects, late = [], []
+            for future in done:
+                task, _ = in_flight.pop(future)
+                try:
+                    on_outcome(future.result())
+                except BrokenProcessPool:
+                    suspects.append(task)
+            now = time.monotonic()
+            late = [f for f, (_, d) in in_flight.items() if d is not None and now >= d]
+            if late:
                 _kill_workers(mailbox)
-            executor.shutdown(wait=True, cancel_futures=True)
+                for future in late:
+                    task, _ = in_flight.pop(future)
+                    on_outcome(_timed_out(task, task.limits.run_timeout))
+            if suspects or late or broken:
+                # The pool is broken: every run still in flight is a suspect too.
+                suspects.extend(t for t, _ in in_flight.values())
+                in_flight.clear()
+                _kill_workers(mailbox)
+                executor.shutdown(wait=True, cancel_futures=True)
+                for task in suspects:
+                    words = _mailbox_file(mailbox, task)
+                    if words.exists():
+                        on_outcome(pickle.loads(words.read_bytes()))
+                    else:
+                        on_outcome(_run_alone(task, mailbox, _deadline(task)))
+                for stale in mailbox.glob("worker-*"):
+                    stale.unlink()
+                executor = pool.executor = pool.new_pool()
+    finally:
+        if in_flight or pending:  # interrupted: do not wait for runs nobody will read
+            _kill_workers(mailbox)
 
 
 def run_in_process(tasks: Iterable[RunTask], on_outcome: Callable[[RunOutcome], None]) -> None:
