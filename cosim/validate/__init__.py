@@ -21,6 +21,7 @@ from cosim.runtime.guard import InterruptOnSignals
 from cosim.runtime.lock import OutputLock
 from cosim.validate.criteria import evaluate
 from cosim.validate.execute import (
+    DaskCluster,
     LocalWorkers,
     RunOutcome,
     run_dask,
@@ -118,6 +119,8 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
     # The local workers start now, so that their start (a fresh interpreter, the imports) overlaps
     # the checking of every run below.
     pool = LocalWorkers(workers, warm_modules(suite.runs)) if not dask and workers > 0 else None
+    if dask:
+        pool = DaskCluster(dask, workers, warm_modules(suite.runs))
     failed = True
     try:
         check_suite(suite)
@@ -127,12 +130,14 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
         failed = False
         return result
     finally:
-        if pool is not None:
+        if isinstance(pool, DaskCluster):
+            pool.close()
+        elif pool is not None:
             pool.close(kill=failed)
 
 
 def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, resume: bool, progress: bool,
-                       started: float, pool: LocalWorkers | None = None) -> SuiteResult:
+                       started: float, pool: LocalWorkers | DaskCluster | None = None) -> SuiteResult:
     (out / "runs").mkdir(parents=True, exist_ok=True)
     outcomes: dict[str, RunOutcome] = {}
     todo: list[RunTask] = []
@@ -171,7 +176,7 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
     try:
         with InterruptOnSignals():  # SIGTERM / SIGHUP end the workers as Ctrl-C does
             if dask:
-                run_dask(todo, dask, workers, on_outcome)
+                run_dask(todo, pool if isinstance(pool, DaskCluster) else dask, workers, on_outcome, suite.results_url)
             elif workers <= 0:
                 run_in_process(todo, on_outcome)
             else:

@@ -51,10 +51,16 @@ class RunOutcome:
     metadata: dict[str, Any] = field(default_factory=dict)
     results: bytes | None = None  # Parquet
     worker: str = ""
+    results_at: str | None = None  # a URL (fsspec) holding the Parquet results instead of ``results``
 
     def frame(self):
         import pandas as pd
 
+        if self.results is None and self.results_at is not None:
+            import fsspec
+
+            with fsspec.open(self.results_at, "rb") as stream:
+                return pd.read_parquet(io.BytesIO(stream.read()))
         return pd.read_parquet(io.BytesIO(self.results)) if self.results else None
 
 
@@ -64,8 +70,12 @@ def _frame_bytes(frame) -> bytes:
     return buffer.getvalue()
 
 
-def execute_task(task: RunTask) -> RunOutcome:
+def execute_task(task: RunTask, relocate: dict[str, str] | None = None, results_url: str | None = None) -> RunOutcome:
     """Run one task in this process (with FMU reuse) and return its outcome.
+
+    ``relocate`` maps the client's paths of the run's files to local copies (a worker without
+    the client's file system, :mod:`cosim.validate.transfer`); with ``results_url`` the results
+    go there (fsspec) instead of into the outcome.
 
     If the run's guard must end the process (a call that does not return past the timeout), the
     outcome so far (status ``timeout``, the rows recorded) is written to this worker's mailbox
@@ -79,24 +89,43 @@ def execute_task(task: RunTask) -> RunOutcome:
     fmu_pool.enable(os.environ.get("COSIM_FMU_REUSE", "1") != "0")
     worker = f"{os.uname().nodename}:{os.getpid()}"
     try:
-        system = build_system(apply_variant(parsed_run(task.run_text, task.run_file), task))
+        spec = apply_variant(parsed_run(task.run_text, task.run_file), task)
+        if relocate:
+            from cosim.validate.transfer import relocated
+
+            spec = relocated(spec, relocate)
+        system = build_system(spec)
         result = run_system(system, None, overrides=task.overrides,
                             last_words=lambda r: _leave_last_words(task, _outcome(task, r, worker)))
     except Exception as exc:  # noqa: BLE001 - any error of one run is that run's verdict, not the suite's
         return RunOutcome(task.digest, task.label, "failed", {"type": type(exc).__name__, "message": str(exc)},
                           worker=worker)
-    return _outcome(task, result, worker)
+    return _outcome(task, result, worker, results_url)
 
 
-def _outcome(task: RunTask, result, worker: str) -> RunOutcome:
+def _outcome(task: RunTask, result, worker: str, results_url: str | None = None) -> RunOutcome:
     from cosim.participants import fmu_pool
 
     metadata = dict(result.metadata)
     metadata.pop("yaml", None)
     metadata["fmu_pool"] = fmu_pool.statistics()
     status = {"ok": "ok", "terminated": "ok", "timeout": "timeout"}.get(metadata.get("status"), "failed")
-    return RunOutcome(task.digest, task.label, status, metadata.get("error"), metadata,
-                      _frame_bytes(result.frame), worker)
+    data = _frame_bytes(result.frame)
+    where = None
+    if results_url is not None:
+        import fsspec
+
+        where = f"{results_url.rstrip('/')}/{task.digest}-{_label_hash(task.label)}.parquet"
+        with fsspec.open(where, "wb", auto_mkdir=True) as stream:
+            stream.write(data)
+        data = None
+    return RunOutcome(task.digest, task.label, status, metadata.get("error"), metadata, data, worker, where)
+
+
+def _label_hash(label: str) -> str:
+    import hashlib
+
+    return hashlib.sha256(label.encode()).hexdigest()[:12]
 
 
 # -- local worker processes ------------------------------------------------------------------
@@ -105,9 +134,8 @@ MAILBOX_ENV = "COSIM_WORKER_MAILBOX"
 
 
 def _mailbox_file(mailbox: Path, task: RunTask) -> Path:
-    import hashlib
 
-    return mailbox / f"{task.digest}-{hashlib.sha256(task.label.encode()).hexdigest()[:12]}.outcome"
+    return mailbox / f"{task.digest}-{_label_hash(task.label)}.outcome"
 
 
 def _leave_last_words(task: RunTask, outcome: RunOutcome) -> None:
@@ -122,16 +150,10 @@ def _leave_last_words(task: RunTask, outcome: RunOutcome) -> None:
 def _worker_started(mailbox: str, warm: tuple[str, ...] = ()) -> None:
     """Initializer of every local worker: die with the suite's process, say who we are, and pay
     the imports the runs need now (``warm``: module names), before the first run arrives."""
-    import importlib
-
     os.environ[MAILBOX_ENV] = mailbox
     die_with_parent()
     (Path(mailbox) / f"worker-{os.getpid()}").touch()
-    for module in warm:
-        try:
-            importlib.import_module(module)
-        except ImportError:  # the run that needs it reports it
-            pass
+    _warm_imports(warm)
 
 
 WARM_MODULES = ("cosim.runner", "cosim.system", "cosim.validate.suite", "cosim.participants.fmu", "fmpy.fmi2",
@@ -153,6 +175,33 @@ def warm_modules(tasks: Iterable[RunTask]) -> tuple[str, ...]:
 
 def _warm_up() -> int:
     return os.getpid()
+
+
+def _warm_imports(modules: tuple[str, ...]) -> None:
+    """Import what the runs need, once, before the first (a worker's start)."""
+    import importlib
+
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ImportError:  # the run that needs it reports it
+            pass
+
+
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
+except ImportError:  # no Dask: the local pool does not need it
+    _WorkerPlugin = object
+
+
+class _WarmImports(_WorkerPlugin):
+    """A Dask worker plugin: the imports of :func:`_warm_imports` when the worker starts."""
+
+    def __init__(self, modules: tuple[str, ...]):
+        self.modules = tuple(modules)
+
+    def setup(self, worker) -> None:
+        _warm_imports(self.modules)
 
 
 class LocalWorkers:
@@ -398,24 +447,60 @@ def _connect(client_class, address: str):
                            f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
 
 
-def run_dask(tasks: Iterable[RunTask], address: str, workers: int,
-             on_outcome: Callable[[RunOutcome], None]) -> None:
-    """Run tasks on a Dask cluster at ``address``, or on a new LocalCluster for ``"local"``."""
-    import dask
-    from dask.distributed import Client, LocalCluster, as_completed
+class DaskCluster:
+    """The Dask client of a suite: a new LocalCluster (``"local"``) whose workers start in the
+    background while the suite is checked, or the scheduler at an address."""
 
-    _quiet_dask_logging()
+    def __init__(self, address: str, workers: int, warm: tuple[str, ...] = ()):
+        import dask
+        from dask.distributed import Client, LocalCluster
+
+        _quiet_dask_logging()
+        self.cluster = None
+        self.expected = 0
+        if address == "local":
+            with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+                self.cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                                            dashboard_address=":0", silence_logs=logging.WARNING)
+            self.client = Client(self.cluster)
+            self.expected = max(1, workers)
+        else:
+            self.client = _connect(Client, address)
+        if warm:  # every worker, present or joining, imports what the runs need when it starts
+            self.client.register_plugin(_WarmImports(warm), name="cosim-warm-imports")
+        if self.cluster is not None:
+            self.cluster.scale(self.expected)  # the workers start while the suite is checked
+
+    def ready(self) -> None:
+        if self.expected:
+            self.client.wait_for_workers(self.expected, timeout=120)
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def run_dask(tasks: Iterable[RunTask], address: str | DaskCluster, workers: int,
+             on_outcome: Callable[[RunOutcome], None], results_url: str | None = None) -> None:
+    """Run tasks on a Dask cluster at ``address`` (or a :class:`DaskCluster`), or on a new
+    LocalCluster for ``"local"``.
+
+    The workers need not see the client's files: the run's FMUs, archives and CSV files travel
+    to them by content hash (:mod:`cosim.validate.transfer`); each worker imports what the runs
+    need once, before the first. Results come back, or go to ``results_url`` (fsspec)."""
+    from dask.distributed import as_completed
+
+    from cosim.validate.transfer import execute_remote, scatter_files
+
     tasks = list(tasks)
-    cluster = None
-    if address == "local":
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.WARNING)
-        client = Client(cluster)
-    else:
-        client = _connect(Client, address)
+    cluster = address if isinstance(address, DaskCluster) else DaskCluster(address, workers, warm_modules(tasks))
+    client = cluster.client
     try:
-        futures = {client.submit(execute_task, task, pure=False, key=f"cosim-run-{task.label}-{task.digest}"): task
+        cluster.ready()
+        files = scatter_files(client, tasks)
+        futures = {client.submit(execute_remote, task, files[task.label], results_url, pure=False,
+                                 key=f"cosim-run-{task.label}-{task.digest}"): task
                    for task in tasks}
         for future in as_completed(futures):
             task = futures[future]
@@ -424,6 +509,5 @@ def run_dask(tasks: Iterable[RunTask], address: str, workers: int,
             except Exception as exc:  # KilledWorker and friends: the worker died with the run
                 on_outcome(_crashed(task, f"{type(exc).__name__}: {exc}"))
     finally:
-        client.close()
-        if cluster is not None:
+        if cluster is not address:
             cluster.close()

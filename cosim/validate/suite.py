@@ -91,6 +91,7 @@ class Suite:
     criteria: tuple[Criterion, ...]
     runs: tuple[RunTask, ...]
     limits: Limits = Limits()
+    results_url: str | None = None  # where Dask workers put each run's results (fsspec), instead of sending them back
 
 
 @functools.lru_cache(maxsize=32)
@@ -337,7 +338,7 @@ def load_suite(path: Path | str) -> Suite:
     data = load_yaml(path)
     reader = DocumentReader(str(path))
     top = reader.mapping(data, "", getattr(data, "line", 1), required=("base", "criteria"),
-                         optional=("name", "description", "matrix", "timeout", "confirm_large"))
+                         optional=("name", "description", "matrix", "timeout", "confirm_large", "results_url"))
     if top is None:
         reader.raise_if_problems()
     base_dir = path.parent
@@ -377,8 +378,14 @@ def load_suite(path: Path | str) -> Suite:
     for duplicate in sorted({x for x in labels if labels.count(x) > 1}):
         reader.add("matrix", top.line_of("matrix"), f"two runs would be labelled '{duplicate}'")
     reader.raise_if_problems()
+    results_url = reader.string(top, "results_url", "", default="") or None
+    if results_url is not None and "://" not in results_url:
+        reader.add("results_url", top.line_of("results_url"),
+                   f"expected a URL that fsspec opens (file:///shared/results, s3://bucket/suite, ...), got {results_url!r}")
+        reader.raise_if_problems()
     return Suite(path, reader.string(top, "name", "", default=path.stem) or path.stem,
-                 reader.string(top, "description", "", default="") or "", tuple(criteria), tuple(runs), limits)
+                 reader.string(top, "description", "", default="") or "", tuple(criteria), tuple(runs), limits,
+                 results_url)
 
 
 def check_suite(suite: Suite) -> None:
