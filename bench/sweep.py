@@ -6,7 +6,12 @@ The suite is the demo run (``scenarios/demo_pi_speed.yaml``: VehicleLongitudinal
 controller, 60 s at 0.1 s) over 20 masses x 10 controller gains = 200 runs, with two criteria.
 Each configuration runs into a fresh folder (no --resume), so every run is executed.
 
-Run: ``python bench/sweep.py [--runs 200]``
+A second table times ``cosim validate scenarios/validate_longitudinal.yaml`` (60 paper-1 runs)
+as a user runs it, the whole process from the command line (imports, checking, runs, reports),
+with 1 and 2 local workers and a Dask LocalCluster of 2: the median of ``--repeat`` runs,
+the configurations interleaved.
+
+Run: ``python bench/sweep.py [--runs 200] [--repeat 3]``
 """
 
 from __future__ import annotations
@@ -14,6 +19,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -49,9 +57,41 @@ def load_share(out: Path) -> tuple[float, float, int, int]:
     return init, step, loaded, reused
 
 
+def cli_wall(folder: Path, options: list[str]) -> float:
+    """Wall time [s] of ``cosim validate validate_longitudinal.yaml`` in a fresh process."""
+    out = folder / f"cli-{time.monotonic_ns()}"
+    command = [sys.executable, "-m", "cosim.cli", "validate", str(ROOT / "scenarios" / "validate_longitudinal.yaml"),
+               "--out", str(out), "-q", *options]
+    start = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
+    elapsed = time.perf_counter() - start
+    if done.returncode not in (0, 1):  # 1: a criterion failed, which is the suite's verdict
+        raise RuntimeError(done.stderr)
+    return elapsed
+
+
+def validate_longitudinal_table(folder: Path, repeat: int) -> None:
+    configs = [("1 local worker", ["--workers", "1"]), ("2 local workers", ["--workers", "2"]),
+               ("Dask LocalCluster, 2 workers", ["--dask", "local", "--workers", "2"])]
+    times: dict[str, list[float]] = {name: [] for name, _ in configs}
+    for _ in range(repeat):
+        for name, options in configs:
+            times[name].append(cli_wall(folder, options))
+    medians = {name: statistics.median(values) for name, values in times.items()}
+    base = medians["1 local worker"]
+    local2 = medians["2 local workers"]
+    print(f"\ncosim validate scenarios/validate_longitudinal.yaml (60 runs), process wall time, median of {repeat}\n")
+    print("| configuration | wall time [s] | all times [s] | speed-up vs 1 worker | vs 2 local workers |")
+    print("|---|---:|---|---:|---:|")
+    for name, median in medians.items():
+        print(f"| {name} | {median:.2f} | {', '.join(f'{t:.2f}' for t in times[name])} | {base / median:.2f} | "
+              f"{median / local2:.2f} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=200)
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     from cosim.fmubuild import build_all
     from cosim.validate import run_suite
@@ -84,6 +124,7 @@ def main() -> None:
         print(f"| {name} | {n} | {elapsed:.1f} | {rate:.2f} | {rate / base:.2f} | {share * 100:.1f} % |")
     print("\nFMU loading share = sum of each run's setup + initialisation time (unzip, dlopen, instantiate,"
           "\nor reset of a reused instance) over its setup + stepping time, from run.json.")
+    validate_longitudinal_table(folder, args.repeat)
 
 
 if __name__ == "__main__":

@@ -14,9 +14,11 @@ and resumes the loop where it stopped: an FMI error status, a discarded step or 
 terminate, a NaN or inf input or output (an error, or a warning under ``nan_policy: warn``), a
 getter that wrote past its buffer.
 
-What the loop takes: every participant that offers :meth:`compiled_unit` (FMI 2.0 / 3.0
-Co-Simulation FMUs whose exposed variables are numbers of any FMI type); every other participant
-is a Python participant. Which engine ran, and why, is in :attr:`CompiledLoop.engine` and in
+What the loop takes: every participant that offers :meth:`compiled_unit`: FMI 2.0 / 3.0
+Co-Simulation FMUs whose exposed variables are numbers of any FMI type, and signal sources whose
+exposed signals are Real profiles (constant, step, piecewise linear, CSV), evaluated in C as
+:class:`~cosim.participants.sources.Profile` evaluates them; every other participant is a Python
+participant. Which engine ran, and why, is in :attr:`CompiledLoop.engine` and in
 run.json (``loop``). The Python loop runs instead when:
 
 * the library is not built (``cosim build-fmus``) or ``COSIM_LOOP=python``;
@@ -44,7 +46,7 @@ import numpy as np
 from cosim.errors import CosimError, TerminationRequested
 from cosim.master.shield import shielded
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 ENV = "COSIM_LOOP"  # auto (default) | python | compiled
 LIBRARY_ENV = "COSIM_LOOP_LIBRARY"  # a path to the library, instead of the build folder's
 
@@ -121,6 +123,15 @@ class CompiledUnit:
     labels: dict[int, str] = field(default_factory=dict)
 
 
+@dataclass
+class CompiledSource:
+    """What a signal source gives the compiled loop: its Real profiles as ``(times, values,
+    step, index of its Real outputs)`` (float64 arrays, kept alive by the source); the loop
+    evaluates them as :class:`cosim.participants.sources.Profile` does."""
+
+    profiles: list[tuple[np.ndarray, np.ndarray, bool, int]]
+
+
 # -- the C layout (cosim_loop.c), mirrored ---------------------------------------------------------
 
 _i32, _i64, _p, _d = ctypes.c_int32, ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
@@ -139,13 +150,18 @@ class _Transfer(ctypes.Structure):
     _fields_ = [("source", _p), ("target", _p), ("scale", _d), ("offset", _d)]
 
 
+class _Profile(ctypes.Structure):
+    _fields_ = [("times", _p), ("values", _p), ("n", _i64), ("step", _i32), ("lane_index", _i32)]
+
+
 class _Unit(ctypes.Structure):
     _fields_ = [("python", _i32), ("fmi_version", _i32), ("factor", _i64), ("check_inputs", _i32),
                 ("check_outputs", _i32), ("component", _p), ("do_step", _p), ("event_needed", _p),
                 ("terminate", _p), ("early_return", _p), ("last_time", _p), ("n_set", _i32), ("n_get", _i32),
                 ("n_in_map", _i32), ("n_out_map", _i32), ("set", _p), ("get", _p), ("in_map", _p),
                 ("out_map", _p), ("inputs", _p), ("outputs", _p), ("n_inputs", _i32), ("n_outputs", _i32),
-                ("published", _p), ("n_after", _i32), ("pad", _i32), ("after", _p), ("labels", ctypes.c_char_p * 4)]
+                ("published", _p), ("n_after", _i32), ("pad", _i32), ("after", _p), ("labels", ctypes.c_char_p * 4),
+                ("n_profiles", _i32), ("pad2", _i32), ("profiles", _p)]
 
 
 class _Loop(ctypes.Structure):
@@ -158,7 +174,7 @@ class _Loop(ctypes.Structure):
                 ("current_call", _i32)]
 
 
-_STRUCTS = (_Group, _Map, _Transfer, _Unit, _Loop)
+_STRUCTS = (_Group, _Map, _Transfer, _Unit, _Loop, _Profile)
 
 
 # -- the library ---------------------------------------------------------------------------------
@@ -236,11 +252,13 @@ class CompiledLoop:
     asks to terminate), as :meth:`Execution.run`'s Python loop would.
     """
 
-    def __init__(self, library, algorithm, recorder, units: dict[int, CompiledUnit], start_ticks: int,
+    def __init__(self, library, algorithm, recorder, units: dict[int, CompiledUnit | CompiledSource], start_ticks: int,
                  step_ticks: int, total_steps: int):
         self._run_c = library.cosim_loop_run
         library.cosim_loop_crash_note(-1 if crash_fd is None else crash_fd)
-        self.algorithm, self.recorder, self.units = algorithm, recorder, units
+        self.algorithm, self.recorder = algorithm, recorder
+        self.units = {i: u for i, u in units.items() if isinstance(u, CompiledUnit)}  # the FMUs
+        self._sources = {i: u for i, u in units.items() if isinstance(u, CompiledSource)}
         self._keep: list = []
         self._order: list[int] = [i for i, _, _ in algorithm._steps]
         c_units = [self._unit(i, participant, factor) for i, participant, factor in algorithm._steps]
@@ -274,13 +292,23 @@ class CompiledLoop:
 
     def _unit(self, i: int, participant, factor: int) -> _Unit:
         algorithm = self.algorithm
-        unit = self.units.get(i)
+        unit = self.units.get(i) or self._sources.get(i)
         inputs, outputs = participant.buffers.inputs, participant.buffers.outputs
         published = algorithm._outputs[i]
         published = _address(published) if published is not outputs and len(outputs) else None
         if unit is None:  # a Python participant: C publishes its outputs of a step of n > 1 steps
             return _Unit(python=1, factor=factor, outputs=_address(outputs) if len(outputs) else None,
                          n_outputs=len(outputs), published=published)
+        if isinstance(unit, CompiledSource):
+            profiles = _array(_Profile, [_Profile(_address(times), _address(values), len(times), int(step), index)
+                                         for times, values, step, index in unit.profiles])
+            reals = algorithm._after.get(i, ([], []))[0]
+            after = self._transfers(reals)
+            self._keep.append(profiles)
+            return _Unit(python=0, fmi_version=0, factor=factor, outputs=_address(outputs) if len(outputs) else None,
+                         n_outputs=len(outputs), published=published, n_after=len(reals),
+                         after=ctypes.addressof(after), n_profiles=len(unit.profiles),
+                         profiles=ctypes.addressof(profiles))
         reals = algorithm._after.get(i, ([], []))[0]
         after = self._transfers(reals)
         flags = unit.step_flags
@@ -453,10 +481,10 @@ def _reason(algorithm, observers, manipulators, units, stop_ticks) -> str | None
     recorders = [o for o in observers if hasattr(o, "chunk_columns")]
     if len(recorders) != len(observers) or len(recorders) > 1:
         return "the observers are not one recorder (or none)"
-    if not units:
+    if not any(isinstance(u, CompiledUnit) for u in units.values()):
         return "no participant is an FMU the loop can step"
     for i, unit in units.items():
-        if unit.value_slots and algorithm._outputs[i] is not algorithm._plist[i].buffers.outputs:
+        if isinstance(unit, CompiledUnit) and unit.value_slots and algorithm._outputs[i] is not algorithm._plist[i].buffers.outputs:
             return f"participant '{algorithm.names[i]}' steps every n > 1 steps and has outputs that are not Real"
     index = {n: i for i, n in enumerate(algorithm.names)}
     for participant, _, _ in (recorders[0].chunk_columns()[1] if recorders else ()):
@@ -477,12 +505,12 @@ def plan(algorithm, observers, manipulators, start_ticks: int, step_ticks: int, 
     if mode == "python":
         return None, f"{ENV}=python"
     library, why = load_library()
-    units: dict[int, CompiledUnit] = {}
+    units: dict[int, CompiledUnit | CompiledSource] = {}
     if library is not None:
         for i, participant in enumerate(algorithm._plist):
             offer = getattr(participant, "compiled_unit", None)
             unit = offer() if offer is not None else None
-            if isinstance(unit, CompiledUnit):
+            if isinstance(unit, (CompiledUnit, CompiledSource)):
                 units[i] = unit
         why = _reason(algorithm, observers, manipulators, units, start_ticks + total_steps * step_ticks)
     if why is not None:

@@ -255,6 +255,18 @@ class SourceParticipant:
             else:
                 values[index] = profile(t)
 
+    def compiled_unit(self):
+        """This source's part in the compiled stepping loop (:mod:`cosim.master.compiled`): its
+        Real profiles, or None when a signal is not one (a typed, held profile)."""
+        from cosim.master.compiled import CompiledSource
+
+        profiles = []
+        for profile, lane, index in self._exposed:
+            if lane != "real" or not isinstance(profile, Profile):
+                return None
+            profiles.append((profile.times, profile.values, profile.interpolation == "step", index))
+        return CompiledSource(profiles)
+
     def setup(self, start_time: float, stop_time: float | None) -> None:
         self._evaluate(start_time)
 

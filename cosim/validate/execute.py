@@ -103,6 +103,14 @@ def execute_task(task: RunTask, relocate: dict[str, str] | None = None, results_
     return _outcome(task, result, worker, results_url)
 
 
+def execute_remote(task: RunTask, files: dict[str, tuple[str, bytes]], results_url: str | None = None) -> RunOutcome:
+    """Run ``task`` on a Dask worker from the ``files`` that travelled to it (client path ->
+    (sha256, bytes); :mod:`cosim.validate.transfer`)."""
+    from cosim.validate.transfer import materialise
+
+    return execute_task(task, relocate=materialise(files), results_url=results_url)
+
+
 def _outcome(task: RunTask, result, worker: str, results_url: str | None = None) -> RunOutcome:
     from cosim.participants import fmu_pool
 
@@ -491,7 +499,7 @@ def run_dask(tasks: Iterable[RunTask], address: str | DaskCluster, workers: int,
     need once, before the first. Results come back, or go to ``results_url`` (fsspec)."""
     from dask.distributed import as_completed
 
-    from cosim.validate.transfer import execute_remote, scatter_files
+    from cosim.validate.transfer import scatter_files
 
     tasks = list(tasks)
     cluster = address if isinstance(address, DaskCluster) else DaskCluster(address, workers, warm_modules(tasks))

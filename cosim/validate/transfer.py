@@ -7,7 +7,8 @@ content: the client scatters its bytes under their SHA-256 (:func:`scatter_files
 several runs share, or that the workers already hold, is sent once), each run names the files it
 needs by the client's path and that hash, and the worker writes each file it has not written yet
 into its own cache, ``<tmp>/cosim-files-<uid>/<sha256>/<name>``, then runs the task with the
-paths in its spec replaced by the cached copies (:func:`execute_remote`). Results come back in the
+paths in its spec replaced by the cached copies
+(:func:`cosim.validate.execute.execute_remote`). Results come back in the
 :class:`~cosim.validate.execute.RunOutcome` (Parquet bytes), or go to the suite's ``results_url``
 through fsspec.
 """
@@ -96,10 +97,3 @@ def relocated(spec, mapping: dict[str, str]):
                                  signals=tuple(replace(s, file=local(s.file)) for s in p.signals))
                          for p in spec.participants)
     return replace(spec, participants=participants)
-
-
-def execute_remote(task: RunTask, files: dict[str, tuple[str, bytes]], results_url: str | None = None):
-    """Run ``task`` on a worker from the transferred ``files`` (see the module docstring)."""
-    from cosim.validate.execute import execute_task
-
-    return execute_task(task, relocate=materialise(files), results_url=results_url)

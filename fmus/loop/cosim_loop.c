@@ -8,7 +8,8 @@
  *
  *   step k, from t_k = (start + k * step) / 1e9 [s] (integer nanoseconds, as cosim counts time):
  *     1. the snapshot transfers  u = scale * y + offset  (values at t_k)
- *     2. each unit in stepping order whose step multiple n divides k:
+ *     2. each unit in stepping order whose step multiple n divides k (an FMU; a signal source of
+ *        Real profiles is evaluated at t_k + h instead, as cosim/participants/sources.py does):
  *          inputs checked finite (where a connection's scale or offset could overflow them),
  *          set inputs, doStep(t_k, t_{k+n} - t_k), get outputs (every numeric FMI type),
  *          guard zones checked, outputs checked finite, the immediate transfers out of it
@@ -45,7 +46,7 @@
 #define CL_EXPORT __attribute__((visibility("default")))
 #endif
 
-#define CL_ABI_VERSION 2
+#define CL_ABI_VERSION 3
 
 /* The C type of a group's buffer. */
 enum { CL_F64, CL_F32, CL_I8, CL_U8, CL_I16, CL_U16, CL_I32, CL_U32, CL_I64, CL_U64, CL_BOOL8, CL_BOOL32 };
@@ -99,6 +100,14 @@ typedef struct {
 } cl_transfer;
 
 typedef struct {
+    const double *times;     /* breakpoints [s], non-decreasing (a repeated time is a step) */
+    const double *values;
+    int64_t n;
+    int32_t step;            /* 1: hold the left value; 0: linear interpolation */
+    int32_t lane_index;      /* element of the unit's real outputs */
+} cl_profile;
+
+typedef struct {
     int32_t python;          /* 1: a Python participant (Python takes its steps) */
     int32_t fmi_version;     /* 2 or 3 */
     int64_t factor;          /* step multiple n */
@@ -121,6 +130,8 @@ typedef struct {
     int32_t n_after, pad;
     cl_transfer *after;      /* immediate transfers out of this unit */
     const char *labels[4];   /* per call code: "fmi2DoStep of participant 'plant'", for a crash note */
+    int32_t n_profiles, pad2;
+    cl_profile *profiles;    /* a signal source (fmi_version 0): its Real profiles, no FMU */
 } cl_unit;
 
 typedef struct {
@@ -215,6 +226,7 @@ CL_EXPORT size_t cosim_loop_sizeof(int which) {
     case 2: return sizeof(cl_transfer);
     case 3: return sizeof(cl_unit);
     case 4: return sizeof(cl_loop);
+    case 5: return sizeof(cl_profile);
     default: return 0;
     }
 }
@@ -289,6 +301,33 @@ static int fail(cl_loop *L, int code, int32_t call, int32_t group, int status) {
     L->group = group;
     L->status = status;
     return code;
+}
+
+/* A profile at time t, as cosim.participants.sources.Profile.__call__ computes it. */
+static double profile_at(const cl_profile *p, double t) {
+    const double *times = p->times, *values = p->values;
+    const int64_t n = p->n;
+    if (n == 1 || t <= times[0]) return values[0];
+    if (t >= times[n - 1]) return values[n - 1];
+    int64_t lo = 0, hi = n; /* bisect_right: the first i with times[i] > t */
+    while (lo < hi) {
+        const int64_t mid = lo + (hi - lo) / 2;
+        if (t < times[mid]) hi = mid;
+        else lo = mid + 1;
+    }
+    const int64_t i = lo;
+    if (p->step) return values[i - 1];
+    const double t0 = times[i - 1], t1 = times[i];
+    return values[i - 1] + (values[i] - values[i - 1]) * ((t - t0) / (t1 - t0));
+}
+
+/* A source's step: its profiles at t + h, snapped to the nanosecond grid as Python does. */
+static void step_source(cl_unit *u, double t, double h) {
+    const double at = (double)(llrint(t * 1e9) + llrint(h * 1e9)) / 1e9;
+    for (int32_t i = 0; i < u->n_profiles; i++) {
+        u->outputs[u->profiles[i].lane_index] = profile_at(&u->profiles[i], at);
+    }
+    apply(u->after, u->n_after);
 }
 
 /* One unit's step from stage L->stage on (see the header); 0 when it is done. */
@@ -386,6 +425,10 @@ static int run(cl_loop *L) {
                 continue; /* Python has taken its step */
             }
             const double h = time_of(L, k + u->factor) - t;
+            if (u->fmi_version == 0) {
+                step_source(u, t, h);
+                continue;
+            }
             const int rc = step_unit(L, u, t, h);
             if (rc) return rc;
         }

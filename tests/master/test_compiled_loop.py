@@ -246,3 +246,19 @@ def test_a_missing_library_falls_back_to_the_python_loop(built_fmus, tmp_path, m
     monkeypatch.setattr(compiled, "_library", None)  # forget the absent library again
     assert result.ok
     assert meta["loop"]["engine"] == "python" and "is not built (cosim build-fmus builds it)" in meta["loop"]["reason"]
+
+
+def test_sources_of_real_profiles_are_evaluated_in_c(built_fmus, tmp_path, monkeypatch):
+    """The demo's road (step, constant and piecewise-linear profiles) is evaluated by the loop:
+    Python evaluates it only at setup, and the results are those of the Python loop."""
+    from cosim.participants.sources import SourceParticipant
+
+    calls = []
+    original = SourceParticipant._evaluate
+    monkeypatch.setattr(SourceParticipant, "_evaluate", lambda self, t: (calls.append(t), original(self, t)))
+    path = SCENARIOS / "demo_pi_speed.yaml"
+    _, _, out_py = _run(path, tmp_path, monkeypatch, "python")
+    python_calls, calls[:] = len(calls), []
+    _, meta, out_c = _run(path, tmp_path, monkeypatch, "compiled")
+    assert python_calls == meta["steps_total"] + 1 and calls == [0.0]
+    assert _same_results(out_py, out_c) == []

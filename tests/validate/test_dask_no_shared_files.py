@@ -156,7 +156,7 @@ def test_workers_that_cannot_read_the_client_folder_run_the_suite(built_fmus, tm
     probe = subprocess.run(_as_other_user(*python, f"open({str(client_folder / 'plant.fmu')!r}, 'rb')"),
                            cwd=home, env=env, capture_output=True, text=True)
     assert probe.returncode != 0 and "PermissionError" in probe.stderr  # the workers cannot read it
-    local = run_suite(suite, tmp_path / "local", workers=0)
+    run_suite(suite, tmp_path / "local", workers=0)
     remote = run_suite(suite, tmp_path / "remote", dask=address)
     assert [v.status for v in remote.verdicts] == ["pass"] * 3, [v.message for v in remote.verdicts]
     for task in remote.suite.runs:
