@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import functools
 import json
 import math
 import platform
@@ -39,7 +40,13 @@ _PACKAGES = ("cosim", "fmpy", "numpy", "scipy", "osqp", "pandas", "pyarrow", "py
 
 
 def package_versions() -> dict[str, str]:
-    """Installed versions of the packages a result depends on."""
+    """Installed versions of the packages a result depends on (looked up once per process: a
+    sweep worker's runs share them)."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _package_versions() -> dict[str, str]:
     versions = {"python": platform.python_version()}
     for name in _PACKAGES:
         try:
@@ -79,9 +86,16 @@ class RunResult:
     that only writes the results (``cosim run``) never imports pandas."""
 
     def __init__(self, frame: Any, metadata: dict[str, Any], out_dir: Path | None,
-                 error: BaseException | None = None, metrics: dict[str, Any] | None = None):
+                 error: BaseException | None = None, metrics: dict[str, Any] | None = None,
+                 columns: Any = None):
         self._frame = frame  # a DataFrame, or a callable that makes it
+        self._columns = columns  # a callable giving column -> numpy array, or None
         self.metadata, self.out_dir, self.error, self.metrics = metadata, out_dir, error, metrics
+
+    def columns(self) -> dict[str, Any] | None:
+        """The recorded columns as numpy arrays (each of its type's dtype) without pandas, when
+        the rows are in memory; None when they are only in the result files."""
+        return self._columns() if self._columns is not None else None
 
     @property
     def frame(self) -> Any:
@@ -270,7 +284,8 @@ def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: 
     finally:
         bar.close()
         run.finish(error, _time.perf_counter() - wall)
-    result = RunResult(_frame_of(recorder, out), metadata, out, error)
+    result = RunResult(_frame_of(recorder, out), metadata, out, error,
+                       columns=lambda: None if recorder.spilled else recorder.columns_data())
     if error is None and spec.metrics is not None:
         from cosim.report.metrics import compute_metrics
 

@@ -390,8 +390,7 @@ class CompiledLoop:
             raw = self._value_chunk[start:end, j]
             if fmi_type == "UInt64":
                 raw = raw.view(np.uint64)
-            values = raw.tolist()
-            columns.append([v != 0 for v in values] if fmi_type == "Boolean" else values)
+            columns.append((raw != 0 if fmi_type == "Boolean" else raw).tolist())
         self.recorder.take_rows(end - start, columns)
 
     def _refresh(self) -> None:

@@ -37,7 +37,7 @@ from cosim.validate.report import (
     write_html,
     write_junit,
 )
-from cosim.validate.suite import RunTask, Suite, check_suite, load_suite
+from cosim.validate.suite import RunTask, Suite, check_suite, checked_tasks, load_suite
 
 __all__ = ["SuiteResult", "run_suite", "load_suite", "check_suite"]
 
@@ -123,7 +123,8 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
         pool = DaskCluster(dask, workers, warm_modules(suite.runs))
     failed = True
     try:
-        check_suite(suite)
+        if not isinstance(pool, LocalWorkers):
+            check_suite(suite)  # else checked run by run while the first runs go (_run_checked_suite)
         out = Path(out)
         with OutputLock(out, "validate"):
             result = _run_checked_suite(suite, out, workers, dask, resume, progress, started, pool)
@@ -166,12 +167,27 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
         else:
             verdicts_of[task.label] = verdicts_for(task.label, task.digest, suite.criteria, None, outcome.error, wall)
 
-    def on_outcome(outcome: RunOutcome) -> None:
+    held: list[RunOutcome] = []  # outcomes that arrive before the whole suite is checked
+    checked = [not isinstance(pool, LocalWorkers)]
+
+    def keep(outcome: RunOutcome) -> None:
         _store(out, by_label[outcome.label], outcome)
         outcomes[outcome.label] = outcome
         judge(by_label[outcome.label], outcome)
+
+    def on_outcome(outcome: RunOutcome) -> None:
+        if checked[0]:
+            keep(outcome)
+        else:  # nothing is written before every run of the suite has passed its check
+            held.append(outcome)
         if bar is not None:
             bar.update(1)
+
+    def all_checked() -> None:
+        checked[0] = True
+        for outcome in held:
+            keep(outcome)
+        held.clear()
 
     try:
         with InterruptOnSignals():  # SIGTERM / SIGHUP end the workers as Ctrl-C does
@@ -180,7 +196,12 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
             elif workers <= 0:
                 run_in_process(todo, on_outcome)
             else:
-                run_local(todo, workers, on_outcome, pool)
+                # The runs start as soon as each is checked; a problem in any run of the suite
+                # still ends it with ConfigError before any result is written.
+                wanted = {t.label for t in todo}
+                run_local(checked_tasks(suite, wanted, all_checked), workers, on_outcome, pool)
+                if not checked[0]:  # no run to do (all reused): the check still has to pass
+                    check_suite(suite)
     finally:
         if bar is not None:
             bar.close()

@@ -28,7 +28,6 @@ import os
 import pickle
 import tempfile
 import time
-from collections import deque
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -67,6 +66,20 @@ class RunOutcome:
 def _frame_bytes(frame) -> bytes:
     buffer = io.BytesIO()
     frame.to_parquet(buffer, index=False)
+    return buffer.getvalue()
+
+
+def _result_bytes(result) -> bytes:
+    """The run's results as Parquet bytes: from the recorder's columns through pyarrow (no
+    DataFrame in between), as pandas would write the frame."""
+    columns = result.columns()
+    if columns is None:
+        return _frame_bytes(result.frame)
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    buffer = io.BytesIO()
+    pq.write_table(pa.table(columns), buffer)
     return buffer.getvalue()
 
 
@@ -118,7 +131,7 @@ def _outcome(task: RunTask, result, worker: str, results_url: str | None = None)
     metadata.pop("yaml", None)
     metadata["fmu_pool"] = fmu_pool.statistics()
     status = {"ok": "ok", "terminated": "ok", "timeout": "timeout"}.get(metadata.get("status"), "failed")
-    data = _frame_bytes(result.frame)
+    data = _result_bytes(result)
     where = None
     if results_url is not None:
         import fsspec
@@ -165,11 +178,11 @@ def _worker_started(mailbox: str, warm: tuple[str, ...] = ()) -> None:
 
 
 WARM_MODULES = ("cosim.runner", "cosim.system", "cosim.validate.suite", "cosim.participants.fmu", "fmpy.fmi2",
-                "fmpy.fmi3", "pandas", "pyarrow.parquet")
+                "fmpy.fmi3", "pyarrow.parquet", "pandas")  # pyarrow imports pandas when it converts arrays
 
 
 def warm_modules(tasks: Iterable[RunTask]) -> tuple[str, ...]:
-    """What a worker imports before its first run: cosim's run path, pandas and pyarrow (the
+    """What a worker imports before its first run: cosim's run path, pyarrow and pandas (the
     outcome's Parquet), and the built-in controllers the tasks' run files name."""
     import re
 
@@ -196,20 +209,19 @@ def _warm_imports(modules: tuple[str, ...]) -> None:
             pass
 
 
-try:
-    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
-except ImportError:  # no Dask: the local pool does not need it
-    _WorkerPlugin = object
+def _warm_imports_plugin(modules: tuple[str, ...]):
+    """A Dask worker plugin that makes the imports of :func:`_warm_imports` when a worker starts
+    (distributed is imported here, not with this module: a local suite does not pay for it)."""
+    from distributed.diagnostics.plugin import WorkerPlugin
 
+    class WarmImports(WorkerPlugin):
+        def __init__(self, names: tuple[str, ...]):
+            self.names = tuple(names)
 
-class _WarmImports(_WorkerPlugin):
-    """A Dask worker plugin: the imports of :func:`_warm_imports` when the worker starts."""
+        def setup(self, worker) -> None:
+            _warm_imports(self.names)
 
-    def __init__(self, modules: tuple[str, ...]):
-        self.modules = tuple(modules)
-
-    def setup(self, worker) -> None:
-        _warm_imports(self.modules)
+    return WarmImports(modules)
 
 
 class LocalWorkers:
@@ -361,28 +373,32 @@ def run_local(tasks: Iterable[RunTask], workers: int, on_outcome: Callable[[RunO
     alone in a process of their own to learn how they end. A run past its deadline
     (:func:`_deadline`) has its worker killed. However this process ends, its workers end too.
     """
-    tasks = list(tasks)
     if pool is None:
+        tasks = list(tasks)
         with LocalWorkers(workers, warm_modules(tasks)) as own:
             return run_local(tasks, workers, on_outcome, own)
-    pending = deque(tasks)
+    fresh = iter(tasks)  # consumed as workers free up: a checked generator may still be checking
+
+    def next_task() -> RunTask | None:
+        return next(fresh, None)
+
+    waiting = next_task()
     workers = pool.workers
     mailbox = pool.mailbox
     executor = pool.executor
     in_flight: dict[Any, tuple[RunTask, float | None]] = {}
     try:
-        while pending or in_flight:
+        while waiting is not None or in_flight:
             broken = False
-            while pending and len(in_flight) < workers:
-                task = pending.popleft()
-                deadline = _deadline(task)
+            while waiting is not None and len(in_flight) < workers:
+                deadline = _deadline(waiting)
                 try:
-                    future = executor.submit(execute_task, task)
+                    future = executor.submit(execute_task, waiting)
                 except BrokenProcessPool:  # a worker died since the last look: recover below
-                    pending.appendleft(task)
                     broken = True
                     break
-                in_flight[future] = (task, None if deadline is None else time.monotonic() + deadline)
+                in_flight[future] = (waiting, None if deadline is None else time.monotonic() + deadline)
+                waiting = next_task()
             timeouts = [d - time.monotonic() for _, d in in_flight.values() if d is not None]
             done, _ = wait(list(in_flight), timeout=0.0 if broken else max(0.0, min(timeouts)) if timeouts else None,
                            return_when=FIRST_COMPLETED)
@@ -419,7 +435,7 @@ def run_local(tasks: Iterable[RunTask], workers: int, on_outcome: Callable[[RunO
                     stale.unlink()
                 executor = pool.executor = pool.new_pool()
     finally:
-        if in_flight or pending:  # interrupted: do not wait for runs nobody will read
+        if in_flight or waiting is not None:  # interrupted: do not wait for runs nobody will read
             _kill_workers(mailbox)
 
 
@@ -475,7 +491,7 @@ class DaskCluster:
         else:
             self.client = _connect(Client, address)
         if warm:  # every worker, present or joining, imports what the runs need when it starts
-            self.client.register_plugin(_WarmImports(warm), name="cosim-warm-imports")
+            self.client.register_plugin(_warm_imports_plugin(warm), name="cosim-warm-imports")
         if self.cluster is not None:
             self.cluster.scale(self.expected)  # the workers start while the suite is checked
 

@@ -38,6 +38,7 @@ import itertools
 import json
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -395,41 +396,65 @@ def check_suite(suite: Suite) -> None:
     (an FMU without a parameter the suite sets, a swap of a participant that is not an FMU, a
     re-wiring that closes an algebraic loop) is found before anything runs.
     """
+    problems: list[Problem] = []
+    for task in suite.runs:
+        problems.extend(check_task(suite, task))
+    if problems:
+        raise ConfigError(problems)
+
+
+def checked_tasks(suite: Suite, wanted: set[str] | None = None, done: Callable[[], None] | None = None):
+    """The suite's tasks (those labelled in ``wanted``, default all), each yielded once it is
+    checked (:func:`check_task`): a pool can start the first runs while the others are checked.
+    After the last, ConfigError with every problem of the suite, or ``done()``."""
+    problems: list[Problem] = []
+    for task in suite.runs:
+        found = check_task(suite, task)
+        problems.extend(found)
+        if not problems and (wanted is None or task.label in wanted):
+            yield task
+    if problems:
+        raise ConfigError(problems)
+    if done is not None:
+        done()
+
+
+def check_task(suite: Suite, task: RunTask) -> list[Problem]:
+    """The problems of one run of the suite: it is built (no stepping) and the criteria's signals
+    are checked against what it records."""
     from cosim.errors import CosimError
     from cosim.system.build import build_system
     from cosim.validate.criteria import check_signals
 
     problems: list[Problem] = []
     suite_file = str(suite.file)
-    for task in suite.runs:
-        where = f"run '{task.label}'"
-        spec = parsed_run(task.run_text, task.run_file)
-        kinds = {p.name: p.kind for p in spec.participants}
-        for name in task.fmus:
-            if kinds.get(name) != "fmu":
-                found = f"a {kinds[name]}" if name in kinds else "not a participant of the base run"
-                problems.append(Problem(suite_file, None, f"{where}: fmu.{name}",
-                                        f"only an FMU participant can be swapped for another FMU; '{name}' is {found}"))
+    where = f"run '{task.label}'"
+    spec = parsed_run(task.run_text, task.run_file)
+    kinds = {p.name: p.kind for p in spec.participants}
+    for name in task.fmus:
+        if kinds.get(name) != "fmu":
+            found = f"a {kinds[name]}" if name in kinds else "not a participant of the base run"
+            problems.append(Problem(suite_file, None, f"{where}: fmu.{name}",
+                                    f"only an FMU participant can be swapped for another FMU; '{name}' is {found}"))
+    try:
+        system = build_system(apply_variant(spec, task))
+        system.algorithm()  # algebraic loops and the loop policy
+    except ConfigError as exc:
+        problems.extend(Problem(suite_file, None, f"{where}: {p.file}", p.message) if p.file.startswith("set:")
+                        else Problem(p.file, p.line, f"{where}: {p.path}" if p.path else where, p.message)
+                        for p in exc.problems)
+        return problems
+    except CosimError as exc:
+        problems.append(Problem(suite_file, None, where, str(exc)))
+        return problems
+    columns = ["time", *system.recorded]
+    stop = system.spec.time.stop
+    for criterion in suite.criteria:
         try:
-            system = build_system(apply_variant(spec, task))
-            system.algorithm()  # algebraic loops and the loop policy
-        except ConfigError as exc:
-            problems.extend(Problem(suite_file, None, f"{where}: {p.file}", p.message) if p.file.startswith("set:")
-                            else Problem(p.file, p.line, f"{where}: {p.path}" if p.path else where, p.message)
-                            for p in exc.problems)
-            continue
-        except CosimError as exc:
-            problems.append(Problem(suite_file, None, where, str(exc)))
-            continue
-        columns = ["time", *system.recorded]
-        stop = system.spec.time.stop
-        for criterion in suite.criteria:
-            try:
-                check_signals(criterion, columns)
-            except CriterionError as exc:
-                problems.append(Problem(suite_file, None, f"{where}: criterion '{criterion.label()}'", str(exc)))
-            if criterion.after is not None and stop is not None and criterion.after > stop:
-                problems.append(Problem(suite_file, None, f"{where}: criterion '{criterion.label()}'",
-                                        f"after = {criterion.after} s is past the run's stop time {stop} s"))
-    if problems:
-        raise ConfigError(problems)
+            check_signals(criterion, columns)
+        except CriterionError as exc:
+            problems.append(Problem(suite_file, None, f"{where}: criterion '{criterion.label()}'", str(exc)))
+        if criterion.after is not None and stop is not None and criterion.after > stop:
+            problems.append(Problem(suite_file, None, f"{where}: criterion '{criterion.label()}'",
+                                    f"after = {criterion.after} s is past the run's stop time {stop} s"))
+    return problems
