@@ -23,7 +23,11 @@ The paper-2 loop is ``scenarios/paper2_lane_change_car.yaml`` (the lateral MPC, 
 actuator and the bicycle FMUs, a constant speed source; 2000 steps of 0.01 s, the MPC sampling every
 0.1 s), run the same ways; its column compares the lateral position ``plant.Y``.
 
-Run: ``python bench/exchange.py [--repeat 5]``
+A first table per loop times the stepping alone (run.json's ``step_time_s``), the Python
+controller and the native controller FMU each in cosim's Python loop and in its compiled loop
+(``COSIM_LOOP``).
+
+Run: ``python bench/exchange.py [--repeat 5] [--stepping-only]``
 """
 
 from __future__ import annotations
@@ -138,9 +142,46 @@ def measure(loop: Loop, folder: Path, repeat: int) -> list[tuple]:
     return rows
 
 
+def stepping_time(path: Path, loop_engine: str) -> float:
+    """Seconds of stepping alone (run.json's ``step_time_s``: after initialisation, before
+    termination) of a run in cosim with ``COSIM_LOOP=loop_engine``."""
+    import os
+
+    from cosim.runner import run_system
+    from cosim.system import load_run_system
+
+    os.environ["COSIM_LOOP"] = loop_engine
+    try:
+        result = run_system(load_run_system(path, algorithm="jacobi"))
+    finally:
+        os.environ.pop("COSIM_LOOP", None)
+    assert result.ok, result.error  # noqa: S101 - the benchmark measured a run that worked
+    assert result.metadata["loop"]["engine"] == loop_engine, result.metadata["loop"]  # noqa: S101
+    return result.metadata["step_time_s"]
+
+
+def stepping_table(loop: Loop, folder: Path, repeat: int) -> None:
+    """The stepping alone, Python loop against the compiled loop, Python vs native controller."""
+    native = native_yaml(loop, folder)
+    rows = []
+    for what, path in (("Python controller", loop.yaml), ("native controller FMU", native)):
+        for engine in ("python", "compiled"):
+            stepping_time(path, engine)  # warm-up
+            rows.append((what, engine, min(stepping_time(path, engine) for _ in range(repeat))))
+    base = rows[0][2]
+    print(f"{loop.name}: stepping only (run.json step_time_s), jacobi, best of {repeat}")
+    print()
+    print("| controller | stepping loop | stepping [ms] | speed-up vs Python controller, Python loop |")
+    print("|---|---|---:|---:|")
+    for what, engine, seconds in rows:
+        print(f"| {what} | {engine} | {seconds * 1e3:.1f} | {base / seconds:.1f} |")
+    print()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--stepping-only", action="store_true", help="only the stepping-time tables")
     args = parser.parse_args()
 
     from cosim.fmubuild import build_all
@@ -148,6 +189,9 @@ def main() -> None:
     build_all()
     folder = Path(tempfile.mkdtemp(prefix="bench-exchange-"))
     for loop in LOOPS:
+        stepping_table(loop, folder, args.repeat)
+        if args.stepping_only:
+            continue
         rows = measure(loop, folder, args.repeat)
         steps = 1000 if "paper-1" in loop.name else 2000
         print(f"{loop.name}, best / median of {args.repeat} runs")
