@@ -3,8 +3,8 @@
 A run needs files besides its run file's text (which travels in the :class:`RunTask`): its FMUs,
 SSP archives and the CSV files of its sources. On a cluster the workers may not see the client's
 folders (another machine, or another Unix user), so every such file goes to the cluster once, by
-content: the client scatters its bytes under their SHA-256 (:func:`scatter_files`; a file that
-several runs share, or that the workers already hold, is sent once), each run names the files it
+content: the client scatters its bytes to every worker (:func:`scatter_files`; a file that
+several runs share is sent once, and a worker that dies does not take the only copy), each run names the files it
 needs by the client's path and that hash, and the worker writes each file it has not written yet
 into its own cache, ``<tmp>/cosim-files-<uid>/<sha256>/<name>``, then runs the task with the
 paths in its spec replaced by the cached copies
@@ -59,7 +59,9 @@ def scatter_files(client, tasks: list[RunTask]) -> dict[str, dict[str, tuple[str
                 hashes[path] = _sha256(path)
             digest = hashes[path]
             if digest not in by_hash:
-                by_hash[digest] = client.scatter(path.read_bytes(), hash=False, broadcast=False)
+                # on every worker: a worker that dies with a crashing run must not take the only
+                # copy with it (the nanny's new worker fetches it from the others)
+                by_hash[digest] = client.scatter(path.read_bytes(), hash=True, broadcast=True)
             needs[task.label][str(path)] = (digest, by_hash[digest])
     return needs
 
