@@ -112,12 +112,16 @@ def _coerce(name: str, value: Any, annotation: Any) -> Any:
 def make_config(config_cls: type, values: Mapping[str, Any]):
     """Build a frozen config dataclass from a mapping, checking names and types.
 
-    Unknown names raise :class:`ParameterError` with a did-you-mean suggestion; values are
+    Unknown names raise :class:`ParameterError` with a did-you-mean suggestion, a renamed one
+    (the class's ``RENAMED``: old name -> (new name, why)) names its new name; values are
     converted to the declared field type (int -> float is allowed, bool is never a number).
     """
     types_ = _field_types(config_cls)
+    renamed = getattr(config_cls, "RENAMED", {})
     kwargs = {}
     for name, value in values.items():
+        if name in renamed:
+            raise ParameterError(f"parameter '{name}' is now '{renamed[name][0]}' ({renamed[name][1]})")
         if name not in types_:
             hint = did_you_mean(name, list(types_))
             raise ParameterError(f"unknown parameter '{name}'{hint}; known: {', '.join(types_)}")

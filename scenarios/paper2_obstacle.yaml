@@ -12,8 +12,8 @@ participants:
   mpc:
     controller: lateral_mpc
     parameters: {parameter_set: passenger_car, scenario: obstacle, lanes: 3, start_lane: 1,
-                 obstacle_X: 50.0, obstacle_length: 5.0, obstacle_width: 2.0, safe_zone_x: 10.0,
-                 safe_zone_y: 8.0, detection_distance: 30.0}
+                 obstacle_X: 50.0, obstacle_length: 5.0, obstacle_width: 2.0, safe_zone_half_length: 5.0,
+                 safe_zone_half_width: 4.0, detection_distance: 30.0}
   actuator:
     fmu: ../fmus/build/StepperActuator.fmu
     role: steering_actuator

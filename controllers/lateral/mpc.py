@@ -29,7 +29,7 @@ from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from functools import cached_property
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -81,9 +81,14 @@ class LateralMPCConfig:
     ``None`` means "the parameter set's value": the vehicle overrides (``m``, ``Iz``, ``lf``,
     ``lr``, ``Cf``, ``Cr`` per tyre, ``car_length``, ``car_width``) fall back to
     :data:`~controllers.lateral.bicycle_model.PARAMETER_SETS`, the others to :data:`SET_DEFAULTS`, the
-    obstacle's size to the car's, ``safe_zone_x`` to the obstacle's length, ``safe_zone_y`` to the
+    obstacle's size to the car's, ``safe_zone_half_length`` to the obstacle's length, ``safe_zone_half_width`` to the
     lane width, ``target_lane`` to ``start_lane + 1`` and ``obstacle_lane`` to ``start_lane``.
     """
+
+    RENAMED: ClassVar[dict[str, tuple[str, str]]] = {
+        "safe_zone_x": ("safe_zone_half_length", "a half size: the zone is |X - X_obs| <= safe_zone_half_length"),
+        "safe_zone_y": ("safe_zone_half_width", "a half size: the zone is |Y - Y_obs| <= safe_zone_half_width"),
+    }
 
     sample_period: float = 0.1
     parameter_set: Literal["passenger_car", "small_car"] = "passenger_car"
@@ -124,8 +129,8 @@ class LateralMPCConfig:
     obstacle_lane: int | None = None
     obstacle_length: float | None = None
     obstacle_width: float | None = None
-    safe_zone_x: float | None = None
-    safe_zone_y: float | None = None
+    safe_zone_half_length: float | None = None
+    safe_zone_half_width: float | None = None
     detection_distance: float | None = None
     min_clearance: float | None = None
     # model scheduling
@@ -207,7 +212,7 @@ class LateralMPCConfig:
     def _road_fits(self) -> None:
         LateralReference(self.road, self.resolved["car_width"], "lane_keep", boundary_margin=self.boundary_margin)
         o = self.obstacle
-        if o is not None and self.lanes == 1 and abs(o.Y) <= o.safe_y:
+        if o is not None and self.lanes == 1 and abs(o.Y) <= o.safe_half_width:
             raise ValueError("the obstacle blocks a one-lane road: there is no lane to pass in")
 
     @cached_property
@@ -226,8 +231,8 @@ class LateralMPCConfig:
         values["obstacle_lane"] = self.start_lane if self.obstacle_lane is None else self.obstacle_lane
         values["obstacle_length"] = values["car_length"] if self.obstacle_length is None else self.obstacle_length
         values["obstacle_width"] = values["car_width"] if self.obstacle_width is None else self.obstacle_width
-        values["safe_zone_x"] = values["obstacle_length"] if self.safe_zone_x is None else self.safe_zone_x
-        values["safe_zone_y"] = values["lane_width"] if self.safe_zone_y is None else self.safe_zone_y
+        values["safe_zone_half_length"] = values["obstacle_length"] if self.safe_zone_half_length is None else self.safe_zone_half_length
+        values["safe_zone_half_width"] = values["lane_width"] if self.safe_zone_half_width is None else self.safe_zone_half_width
         return values
 
     @property
@@ -253,7 +258,7 @@ class LateralMPCConfig:
             return None
         r = self.resolved
         return Obstacle(r["obstacle_X"], self.road.centre(r["obstacle_lane"]), r["obstacle_length"],
-                        r["obstacle_width"], r["safe_zone_x"], r["safe_zone_y"], r["detection_distance"])
+                        r["obstacle_width"], r["safe_zone_half_length"], r["safe_zone_half_width"], r["detection_distance"])
 
     @property
     def covariances(self) -> KalmanCovariances:

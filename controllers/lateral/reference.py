@@ -13,12 +13,12 @@ reference is the path's ``psi_ref = atan(dY_ref/dX)`` and the yaw-rate reference
 ``psidot_ref = vx (d^2Y_ref/dX^2) / (1 + (dY_ref/dX)^2)``.
 
 Obstacle (after MathWorks' obstacle-avoidance example). A static rectangle ``length x width``
-centred at ``(X_obs, Y_obs)``, with a safe zone ``|X - X_obs| <= safe_x``, ``|Y - Y_obs| <=
-safe_y``. It is *detected* once the car's ``X >= X_obs - detection_distance``. If the reference
+centred at ``(X_obs, Y_obs)``, with a safe zone ``|X - X_obs| <= safe_half_length``, ``|Y - Y_obs| <=
+safe_half_width``. It is *detected* once the car's ``X >= X_obs - detection_distance``. If the reference
 lane then lies inside the safe zone's ``Y`` range, the reference changes lane (to the left if there
 is a lane there, else to the right) with a transition that starts at the detection point and ends
-where the safe zone starts (``X_obs - safe_x``), and stays in that lane. From detection on, every
-predicted position ``X_i`` with ``|X_i - X_obs| <= safe_x`` gets the lateral constraint (softened
+where the safe zone starts (``X_obs - safe_half_length``), and stays in that lane. From detection on, every
+predicted position ``X_i`` with ``|X_i - X_obs| <= safe_half_length`` gets the lateral constraint (softened
 by the MPC)::
 
     Y_i >= Y_obs + width/2 + car_width/2 + min_clearance      (passing on the left)
@@ -143,12 +143,12 @@ class Obstacle:
     Y: float
     length: float
     width: float
-    safe_x: float
-    safe_y: float
+    safe_half_length: float
+    safe_half_width: float
     detection_distance: float
 
     def __post_init__(self):
-        for name in ("length", "width", "safe_x", "safe_y"):
+        for name in ("length", "width", "safe_half_length", "safe_half_width"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"obstacle {name} must be > 0, got {getattr(self, name)}")
         if not self.detection_distance >= 0:
@@ -234,7 +234,7 @@ class LateralReference:
             return
         self.detected_at = X_now
         Y_lane = self.road.centre(self.road.start_lane)
-        if abs(Y_lane - o.Y) > o.safe_y:
+        if abs(Y_lane - o.Y) > o.safe_half_width:
             return  # the obstacle is not in the car's lane: no manoeuvre, no constraint
         lane = self.road.start_lane
         target = lane + 1 if lane + 1 < self.road.lanes else lane - 1
@@ -242,7 +242,7 @@ class LateralReference:
             raise ValueError("the obstacle blocks a one-lane road: there is no lane to pass in")
         Y_to = self.road.centre(target)
         self._side = 1 if Y_to > o.Y else -1
-        X_end = o.X - o.safe_x
+        X_end = o.X - o.safe_half_length
         length = max(X_end - X_now, 1e-3 * self.road.lane_width)
         self.avoid = LaneTransition(X_now, length, Y_lane, Y_to, self.shape)
 
@@ -265,8 +265,8 @@ class LateralReference:
             now = (float(Y[0]), float(psi[0]))
         lo, hi = self._constant(N, self.Y_min), self._constant(N, self.Y_max)
         o = self.obstacle
-        if self._side != 0 and X_end >= o.X - o.safe_x and X_now + vx * Ts <= o.X + o.safe_x:
-            near = np.abs(X_now + vx * Ts * np.arange(1, N + 1) - o.X) <= o.safe_x
+        if self._side != 0 and X_end >= o.X - o.safe_half_length and X_now + vx * Ts <= o.X + o.safe_half_length:
+            near = np.abs(X_now + vx * Ts * np.arange(1, N + 1) - o.X) <= o.safe_half_length
             offset = 0.5 * o.width + 0.5 * self.car_width + self.min_clearance
             if self._side > 0:
                 lo = np.where(near, max(self.Y_min, o.Y + offset), self.Y_min)

@@ -25,7 +25,7 @@ import numpy as np
 
 DEFAULT_GRID = tuple(float(v) for v in range(1, 31))
 GEOMETRY = ("lane_width", "lane_change_X_start", "lane_change_length", "obstacle_X", "obstacle_length",
-            "obstacle_width", "safe_zone_x", "safe_zone_y", "detection_distance", "min_clearance", "car_length",
+            "obstacle_width", "safe_zone_half_length", "safe_zone_half_width", "detection_distance", "min_clearance", "car_length",
             "car_width", "delta_max", "delta_rate_max", "target_lane", "obstacle_lane")
 
 

@@ -103,7 +103,7 @@ def _road_geometry(meta: Mapping | None, controller: str) -> dict | None:
     if resolved.get("scenario") == "obstacle":
         centre = (resolved["obstacle_lane"] - start) * width
         geometry["obstacle"] = (resolved["obstacle_X"], centre, resolved["obstacle_length"], resolved["obstacle_width"],
-                                resolved["safe_zone_x"], resolved["safe_zone_y"])
+                                resolved["safe_zone_half_length"], resolved["safe_zone_half_width"])
     return geometry
 
 
@@ -132,9 +132,9 @@ def lateral_figure(frames: Mapping[str, object], reference: str, target: Path, t
             ax_path.axhline(y, color="0.2" if outer else "0.6", linewidth=1.6 if outer else 1.0,
                             linestyle="-" if outer else "--", zorder=1)
         if "obstacle" in geometry:
-            X0, Y0, length, width, zone_x, zone_y = geometry["obstacle"]
-            ax_path.add_patch(Rectangle((X0 - zone_x / 2, Y0 - zone_y / 2), zone_x, zone_y, color="orange",
-                                        alpha=0.15, label="safe zone", zorder=0))
+            X0, Y0, length, width, half_length, half_width = geometry["obstacle"]  # the zone's half sizes
+            ax_path.add_patch(Rectangle((X0 - half_length, Y0 - half_width), 2 * half_length, 2 * half_width,
+                                        color="orange", alpha=0.15, label="safe zone", zorder=0))
             ax_path.add_patch(Rectangle((X0 - length / 2, Y0 - width / 2), length, width, color="0.25",
                                         label="obstacle", zorder=2))
     every = _decimation(metadata, reference, controller)

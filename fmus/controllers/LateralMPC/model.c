@@ -161,7 +161,7 @@ static void detect(const ModelVariables *m, double X_now) {
     double Y_lane = centre(m, lane), Y_to, X_end;
     if (ctl.detected || X_now < m->obstacle_X - m->detection_distance) return;
     ctl.detected = 1;
-    if (fabs(Y_lane - ctl.obstacle_Y) > m->safe_zone_y) return; /* not in the car's lane */
+    if (fabs(Y_lane - ctl.obstacle_Y) > m->safe_zone_half_width) return; /* not in the car's lane */
     target = lane + 1 < m->lanes ? lane + 1 : lane - 1;
     if (target < 0) {
         snprintf(ctl.v.message, sizeof ctl.v.message, "the obstacle blocks a one-lane road: there is no lane to pass in");
@@ -170,7 +170,7 @@ static void detect(const ModelVariables *m, double X_now) {
     }
     Y_to = centre(m, target);
     ctl.side = Y_to > ctl.obstacle_Y ? 1 : -1;
-    X_end = m->obstacle_X - m->safe_zone_x;
+    X_end = m->obstacle_X - m->safe_zone_half_length;
     ctl.avoid.active = 1;
     ctl.avoid.X_start = X_now;
     ctl.avoid.length = fmax(X_end - X_now, 1e-3 * m->lane_width);
@@ -207,10 +207,10 @@ static void preview(const ModelVariables *m, double X_now, double vx, double r[N
         }
     }
     for (i = 0; i < N; i++) lo[i] = ctl.Y_min, hi[i] = ctl.Y_max;
-    if (ctl.side != 0 && X_end >= m->obstacle_X - m->safe_zone_x && X_now + step <= m->obstacle_X + m->safe_zone_x) {
+    if (ctl.side != 0 && X_end >= m->obstacle_X - m->safe_zone_half_length && X_now + step <= m->obstacle_X + m->safe_zone_half_length) {
         double offset = 0.5 * m->obstacle_width + 0.5 * m->car_width + m->min_clearance;
         for (i = 0; i < N; i++) {
-            if (fabs(X_now + step * (i + 1) - m->obstacle_X) > m->safe_zone_x) continue;
+            if (fabs(X_now + step * (i + 1) - m->obstacle_X) > m->safe_zone_half_length) continue;
             if (ctl.side > 0) lo[i] = fmax(ctl.Y_min, ctl.obstacle_Y + offset);
             else hi[i] = fmin(ctl.Y_max, ctl.obstacle_Y - offset);
         }

@@ -70,8 +70,8 @@ variables:
   - {name: obstacle_lane, vr: 119, causality: parameter, type: Integer, start: 0, min: 0, description: lane of the obstacle}
   - {name: obstacle_length, vr: 120, causality: parameter, start: 4.0, unit: m, greater_than: 0, description: obstacle length}
   - {name: obstacle_width, vr: 121, causality: parameter, start: 1.8, unit: m, greater_than: 0, description: obstacle width}
-  - {name: safe_zone_x, vr: 122, causality: parameter, start: 4.0, unit: m, greater_than: 0, description: "half length of the safe zone (|X - X_obs| <= safe_zone_x)"}
-  - {name: safe_zone_y, vr: 123, causality: parameter, start: 4.0, unit: m, greater_than: 0, description: "half width of the safe zone (|Y - Y_obs| <= safe_zone_y)"}
+  - {name: safe_zone_half_length, vr: 122, causality: parameter, start: 4.0, unit: m, greater_than: 0, description: "half length of the safe zone (|X - X_obs| <= safe_zone_half_length)"}
+  - {name: safe_zone_half_width, vr: 123, causality: parameter, start: 4.0, unit: m, greater_than: 0, description: "half width of the safe zone (|Y - Y_obs| <= safe_zone_half_width)"}
   - {name: detection_distance, vr: 124, causality: parameter, start: 30.0, unit: m, min: 0, description: distance at which the obstacle is detected}
   - {name: min_clearance, vr: 125, causality: parameter, start: 0.5, unit: m, min: 0, description: lateral clearance to the obstacle demanded by the constraint}
   - {name: boundary_margin, vr: 126, causality: parameter, start: 0.0, unit: m, min: 0, description: margin between the body and the road edge}

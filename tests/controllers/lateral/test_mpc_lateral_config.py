@@ -33,7 +33,7 @@ def test_small_car_defaults_and_overrides():
     r = c.resolved
     for name, value in SET_DEFAULTS["small_car"].items():
         assert r[name] == value
-    assert (r["Cf"], r["Cr"], r["obstacle_length"], r["safe_zone_x"], r["safe_zone_y"]) == (47.0, 50.5, 0.55, 0.55, 1.0)
+    assert (r["Cf"], r["Cr"], r["obstacle_length"], r["safe_zone_half_length"], r["safe_zone_half_width"]) == (47.0, 50.5, 0.55, 0.55, 1.0)
     c = controllers.create("lateral_mpc", {"parameter_set": "small_car", "Cf": 40.0, "lane_width": 1.2,
                                            "delta_max": 0.3}).config
     assert (c.vehicle.Cf, c.road.lane_width, c.resolved["delta_max"]) == (40.0, 1.2, 0.3)
@@ -124,3 +124,18 @@ def test_config_is_frozen_and_built_by_make_config():
     assert (c.N, c.Nc, c.lane_width) == (10, 5, 3.0)
     with pytest.raises(AttributeError):
         c.N = 5
+
+
+def test_safe_zone_is_given_in_half_sizes_and_the_old_names_say_so():
+    import pytest
+
+    from controllers.base import ParameterError, make_config
+    from controllers.lateral.mpc import LateralMPCConfig
+
+    config = make_config(LateralMPCConfig, {"scenario": "obstacle", "safe_zone_half_length": 5.0,
+                                            "safe_zone_half_width": 4.0})
+    obstacle = config.obstacle
+    assert (obstacle.safe_half_length, obstacle.safe_half_width) == (5.0, 4.0)
+    for old, new in (("safe_zone_x", "safe_zone_half_length"), ("safe_zone_y", "safe_zone_half_width")):
+        with pytest.raises(ParameterError, match=f"parameter '{old}' is now '{new}' \\(a half size"):
+            make_config(LateralMPCConfig, {old: 5.0})

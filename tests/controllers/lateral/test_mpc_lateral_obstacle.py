@@ -20,7 +20,7 @@ def test_mathworks_setup_at_10_mps_passes_the_obstacle_in_the_left_lane():
     log, mpc = closed_loop(MATHWORKS, 10.0, 10.0)
     r = mpc.config.resolved
     assert (r["lane_width"], r["obstacle_X"], r["obstacle_length"], r["obstacle_width"]) == (4.0, 50.0, 5.0, 2.0)
-    assert (r["safe_zone_x"], r["safe_zone_y"], r["detection_distance"]) == (5.0, 4.0, 30.0)
+    assert (r["safe_zone_half_length"], r["safe_zone_half_width"], r["detection_distance"]) == (5.0, 4.0, 30.0)
     assert log["aborted_at"] is None and not log["fallback"].any()
     assert np.min(log["fine_clearance"]) > 1.5  # about the 2 m lateral gap between the lane centres
     passing = np.abs(log["fine_X"] - 50.0) < 5.0

@@ -15,7 +15,7 @@ from controllers.lateral.reference import (
     rectangle_clearance,
 )
 
-MATHWORKS = Obstacle(X=50.0, Y=0.0, length=5.0, width=2.0, safe_x=5.0, safe_y=4.0, detection_distance=30.0)
+MATHWORKS = Obstacle(X=50.0, Y=0.0, length=5.0, width=2.0, safe_half_length=5.0, safe_half_width=4.0, detection_distance=30.0)
 
 
 def test_road_lanes_and_edges():
@@ -78,7 +78,7 @@ def test_obstacle_is_detected_and_avoided_in_the_adjacent_lane():
     assert ref.detected_at is None and np.all(early.Y_ref == 0.0) and np.all(early.Y_lo == -5.0)
     ref.preview(20.0, 10.0, 0.1, 20)  # X_obs - detection = 20: detected
     assert ref.detected_at == 20.0
-    assert (ref.avoid.X_start, ref.avoid.length, ref.avoid.Y_to) == (20.0, 25.0, 4.0)  # ends at X_obs - safe_x
+    assert (ref.avoid.X_start, ref.avoid.length, ref.avoid.Y_to) == (20.0, 25.0, 4.0)  # ends at X_obs - safe_half_length
     p = ref.preview(40.0, 10.0, 0.1, 20)  # X_i = 41 .. 60, safe zone X in [45, 55]
     X = 40.0 + np.arange(1, 21)
     inside = np.abs(X - 50.0) <= 5.0
