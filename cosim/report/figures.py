@@ -25,30 +25,44 @@ def _decimation(metadata: Mapping[str, Mapping] | None, label: str, name: str) -
     return int(((metadata or {}).get(label, {}).get("decimation", {}) or {}).get(name, 1))
 
 
+# Okabe & Ito's colour-blind-safe palette (without its vermilion, the reference run's colour), each
+# with its own dash pattern and marker, so that the baselines stay apart in grey print too.
+_PALETTE = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#000000", "#F0E442")
+_DASHES = ((5, 2), (1, 1.5), (6, 2, 1, 2), (3, 1.5), (8, 2, 1, 2, 1, 2), (2, 3), (10, 3))
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X")
+REFERENCE_STYLE = {"color": "#D55E00", "linewidth": 2.4, "zorder": 5}
+
+
 def _style(label: str, reference: str, index: int) -> dict:
+    """The line style of run ``index``: the reference run thick and solid, every other run its own
+    colour, dash pattern and marker (drawn every few dozen points)."""
     if label == reference:
-        return {"color": "C3", "linewidth": 2.0, "zorder": 5}
-    return {"color": f"C{[0, 1, 2, 4, 5, 6, 7, 8, 9][index % 9]}", "linewidth": 1.1, "alpha": 0.85}
+        return dict(REFERENCE_STYLE)
+    i = index % len(_PALETTE)
+    return {"color": _PALETTE[i], "linewidth": 1.2, "dashes": _DASHES[i], "marker": _MARKERS[i],
+            "markersize": 4, "markevery": 0.08, "alpha": 0.9}
 
 
 def longitudinal_figure(frames: Mapping[str, object], reference: str, target: Path, title: str = "",
                         metadata: Mapping[str, Mapping] | None = None, plant: str = "plant",
                         controller: str = "mpc") -> Path:
-    """The six panels of paper 1's Fig 2 for several runs of a longitudinal speed controller.
+    """The six panels of paper 1's Fig 2 for several runs of a longitudinal speed controller, in
+    the paper's order where its text names them ((e) input rates, (f) costs):
 
-    (a) speed and reference, (b) velocity rate dv/dt, (c) input u, (d) input rate du,
-    (e) road condition and the reference run's weights W1..W4, (f) cost J(k) per step.
+    (a) road condition (grade, slip) and the reference run's weights W1..W4, (b) speed and
+    reference, (c) velocity rate dv/dt, (d) input u, (e) input rate du, (f) cost J(k) per step.
+    One legend of the runs under the panels; the road panel's legend inside it, clear of its title.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 2, figsize=(14, 11), sharex=True)
-    (ax_v, ax_a), (ax_u, ax_du), (ax_road, ax_j) = axes
+    fig, axes = plt.subplots(3, 2, figsize=(14, 11.5), sharex=True)
+    (ax_road, ax_v), (ax_a, ax_u), (ax_du, ax_j) = axes
     first = next(iter(frames.values()))
     t_ref, v_ref = _decided(first, f"{controller}.v_ref")
-    ax_v.step(t_ref, v_ref, where="post", color="k", linestyle="--", linewidth=1.2, label="v_ref")
+    ax_v.step(t_ref, v_ref, where="post", color="0.2", linestyle=(0, (2, 2)), linewidth=1.2, label="v_ref")
     for index, (label, frame) in enumerate(frames.items()):
         style = _style(label, reference, index)
         t = frame["time"].to_numpy()
@@ -59,35 +73,35 @@ def longitudinal_figure(frames: Mapping[str, object], reference: str, target: Pa
             ax.step(tk, value, where="post", label=label, **style)
     ref = frames[reference]
     tk = ref["time"].to_numpy()[:-1]
-    for i, color in zip(range(1, 5), ("C0", "C1", "C2", "C4")):
-        ax_road.step(tk, ref[f"{controller}.W{i}"].to_numpy()[1:], where="post", color=color, label=f"W{i}")
-    ax_road.set_ylim(0, max(0.6, float(np.nanmax([ref[f"{controller}.W{i}"].max() for i in range(1, 5)])) * 1.15))
+    for i, (color, dash) in zip(range(1, 5), zip(_PALETTE, _DASHES)):
+        ax_road.step(tk, ref[f"{controller}.W{i}"].to_numpy()[1:], where="post", color=color, dashes=dash,
+                     linewidth=1.4, label=f"W{i}")
+    ax_road.set_ylim(0, max(0.6, float(np.nanmax([ref[f"{controller}.W{i}"].max() for i in range(1, 5)])) * 1.35))
     twin = ax_road.twinx()
-    twin.plot(tk, np.degrees(ref[f"{controller}.theta"].to_numpy()[1:]), color="0.35", linestyle="--",
-              linewidth=1.0, label="grade [deg]")
-    twin.plot(tk, 10 * ref[f"{controller}.s"].to_numpy()[1:], color="0.35", linestyle=":", linewidth=1.2,
+    twin.plot(tk, np.degrees(ref[f"{controller}.theta"].to_numpy()[1:]), color="0.45", linewidth=2.2, alpha=0.6,
+              label="grade [deg]")
+    twin.plot(tk, 10 * ref[f"{controller}.s"].to_numpy()[1:], color="0.1", linestyle=":", linewidth=1.4,
               label="slip x 10")
     twin.set_ylabel("grade [deg], slip x 10")
     lines = ax_road.get_legend_handles_labels()
     more = twin.get_legend_handles_labels()
-    ax_road.legend(lines[0] + more[0], lines[1] + more[1], ncol=6, fontsize="small", loc="lower left",
-                   bbox_to_anchor=(0.0, 1.07), frameon=False)
+    ax_road.legend(lines[0] + more[0], lines[1] + more[1], ncol=6, fontsize="small", loc="upper center",
+                   framealpha=0.85)
     panels = (
-        (ax_v, "(a) speed", "v [m/s]"), (ax_a, "(b) velocity rate", "dv/dt [m/s2]"),
-        (ax_u, "(c) input u", "u [m/s2]"), (ax_du, "(d) input rate", "du [m/s2 per step]"),
-        (ax_road, "", "W [1]"), (ax_j, "(f) cost J(k)", "J [1]"),
+        (ax_road, f"(a) road condition, weights of '{reference}'", "W [1]"), (ax_v, "(b) speed", "v [m/s]"),
+        (ax_a, "(c) velocity rate", "dv/dt [m/s2]"), (ax_u, "(d) input u", "u [m/s2]"),
+        (ax_du, "(e) input rate", "du [m/s2 per step]"), (ax_j, "(f) cost J(k)", "J [1]"),
     )
-    ax_road.set_title(f"(e) road condition and weights of '{reference}'", loc="left", fontsize="medium", pad=22)
     for ax, heading, ylabel in panels:
-        if heading:
-            ax.set_title(heading, loc="left", fontsize="medium")
+        ax.set_title(heading, loc="left", fontsize="medium")
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-    ax_v.legend(fontsize="small", frameon=False, ncol=2)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
+    handles, labels = ax_v.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize="small", frameon=False)
     fig.suptitle(title or "comparison")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(target, dpi=110)
     plt.close(fig)
     return target
@@ -185,7 +199,7 @@ def lateral_figure(frames: Mapping[str, object], reference: str, target: Path, t
         clear_title, clear_label = "(e) estimated disturbances", "[deg]"
         for index, (label, frame) in enumerate(frames.items()):
             n = _decimation(metadata, label, controller)
-            style = _style(label, reference, index)
+            style = {k: v for k, v in _style(label, reference, index).items() if k != "dashes"}  # dashes: the signal
             for name, dash in (("d_psi", "-"), ("d_delta", ":")):
                 if f"{controller}.{name}" in frame:
                     tk, value = _decided(frame, f"{controller}.{name}", n)
