@@ -9,9 +9,18 @@ figure: longitudinal
 reference: adaptive
 runs:
   adaptive: {run: paper1_adaptive.yaml, label: adaptive}
+  adaptive_preview:
+    run: paper1_adaptive.yaml
+    label: "adaptive, reference preview"
+    # the road profile's v_ref over the horizon instead of the current v_ref held constant
+    set: {mpc.reference_preview: true}
   fixed_equal:
     run: paper1_fixed.yaml
     label: "fixed: equal W = 1/4"
+  fixed_equal_preview:
+    run: paper1_fixed.yaml
+    label: "fixed: equal W = 1/4, reference preview"
+    set: {mpc.reference_preview: true}
   fixed_nominal:
     run: paper1_fixed.yaml
     label: "fixed: nominal road"

@@ -12,8 +12,11 @@ Every sample ``Ts`` the controller
    (:mod:`controllers.qp`);
 4. applies ``u_k = u_{k-1} + du_k`` with ``du_k`` the first planned increment.
 
-Reference preview: the controller receives ``v_ref`` as a scalar each step and assumes it constant
-over the prediction horizon (``r = v_ref 1``). First step after :meth:`LongitudinalMPC.reset`: past
+Reference preview (``reference_preview``): ``False`` (default, the paper's convention as we read
+it): the controller receives ``v_ref`` as a scalar each step and assumes it constant over the
+prediction horizon (``r = v_ref 1``). ``True``: the reference over the horizon is the road
+profile's, ``r_j = v_ref(t_k + j Ts)``, ``j = 1..ny``, from :attr:`LongitudinalMPC.reference_profile`
+(a function of time the run's builder takes from the source participant that drives ``v_ref``). First step after :meth:`LongitudinalMPC.reset`: past
 speeds are taken equal to the current speed (zero past increments), past input increments are
 zero and ``u_{k-1} = u_initial``.
 
@@ -25,7 +28,7 @@ the order of ``eps_abs``), so the outputs never leave their bounds.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Literal
 
@@ -119,6 +122,8 @@ class LongitudinalMPCConfig:
     warm_start_shift: bool = True
     accept_inaccurate: bool = False
     max_consecutive_fallbacks: int | None = None
+    # reference over the horizon: held constant (False) or the road profile's (True)
+    reference_preview: bool = False
 
     def __post_init__(self):
         if not self.sample_period > 0:
@@ -280,7 +285,7 @@ class _FusedFirstOrderQP:
         sc[5 * ny + 5] = s4
         self.W = W
 
-    def build(self, v: float, v_prev: float, v_ref: float, theta: float, s: float, u_prev: float) -> np.ndarray:
+    def build(self, v: float, v_prev: float, v_ref: float | np.ndarray, theta: float, s: float, u_prev: float) -> np.ndarray:
         """``G = Z'Z`` of the step (and ``Px``, ``q``, ``l``, ``u`` into their buffers)."""
         # VehiclePredictor.predict, closed form
         a = speed_derivative(v, theta, s, self.vehicle)
@@ -385,11 +390,13 @@ class LongitudinalMPC:
         if not (math.isfinite(v) and math.isfinite(v_ref) and math.isfinite(theta) and math.isfinite(s)):
             raise ValueError(f"inputs must be finite, got v={v}, v_ref={v_ref}, theta={theta}, s={s}")
         W = self._adaptive.weights(theta, s) if self._adaptive is not None else c.W
+        r = self._preview(t) if c.reference_preview else None
         if self._fused is not None:
-            return self._step_fused(v, v_ref, theta, s, W)
+            return self._step_fused(v, v_ref if r is None else r, theta, s, W, v_ref)
         y_past = self._past_outputs(v)
         H, phi = self._predict(v, theta, s, y_past)
-        r = v_ref * self._ones
+        if r is None:
+            r = v_ref * self._ones
         cost = self._qp_cost(H, phi, r, v, W)
         self._update_qp(cost, W)
         fields = self._qp.solve_fields(warm_start=c.warm_start)
@@ -408,7 +415,24 @@ class LongitudinalMPC:
             "status": float(result.status_val), "fallback": 1.0 if result.fallback else 0.0,
         }
 
-    def _step_fused(self, v: float, v_ref: float, theta: float, s: float, W) -> dict[str, float]:
+    # Set by the run's builder when reference_preview is on: v_ref as a function of time [s].
+    reference_profile: Callable[[float], float] | None = None
+
+    def _preview(self, t: float) -> np.ndarray:
+        """``r_j = v_ref(t + j Ts)``, ``j = 1..ny`` (the road profile's reference over the horizon)."""
+        profile = self.reference_profile
+        if profile is None:
+            raise ParameterError("reference_preview needs the reference over the horizon: drive mpc.v_ref from a "
+                                 "source participant (the run's builder then hands its profile to the controller)")
+        # the times on the nanosecond grid the run's clock uses, so that a step of the profile at
+        # t_k + j Ts is taken at that sample and not one ulp early or late
+        t_ns, Ts_ns = round(t * 1e9), round(self.config.sample_period * 1e9)
+        r = np.array([profile((t_ns + j * Ts_ns) / 1e9) for j in range(1, self.config.ny + 1)], dtype=float)
+        if not np.all(np.isfinite(r)):
+            raise ValueError(f"the reference over the horizon is not finite at t = {t} s")
+        return r
+
+    def _step_fused(self, v: float, v_ref, theta: float, s: float, W, echo: float | None = None) -> dict[str, float]:
         # The same step for the default configuration, with the QP data from _FusedFirstOrderQP
         # (bit for bit those of _predict, _qp_cost and _update_qp) and no per-step objects.
         fq, qp = self._fused, self._qp
@@ -434,7 +458,7 @@ class LongitudinalMPC:
         self._v_prev = v
         self._u_prev = u
         return {
-            "u": u, "du": du, "v_ref": v_ref, "theta": theta, "s": s,
+            "u": u, "du": du, "v_ref": v_ref if echo is None else echo, "theta": theta, "s": s,
             "W1": W[0], "W2": W[1], "W3": W[2], "W4": W[3], "J": J,
             "solve_time": fields[5], "iterations": float(fields[4]),
             "status": float(fields[3]), "fallback": 1.0 if fallback else 0.0,

@@ -88,6 +88,8 @@ def _check_native(name: str, config) -> None:
         refusals.append(f"actuator_time_constant = {config.actuator_time_constant}")
     if config.polish:
         refusals.append("polish = true (OSQP's generated code has no polishing)")
+    if getattr(config, "reference_preview", False):
+        refusals.append("reference_preview = true (an FMU has no access to the road profile over the horizon)")
     if refusals:
         raise NativeExportError(f"controller '{name}': the native FMU implements the first-order model with the "
                                 f"corrected cost; not {', '.join(refusals)}. Export it with --python")

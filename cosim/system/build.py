@@ -255,6 +255,31 @@ def _overridden_driven_inputs(spec: RunSpec, participants: dict[str, Any], conne
                               f"a value set here would be overwritten before the first step")
 
 
+def _reference_previews(spec: RunSpec, participants: dict[str, Any], connections: list[Connection],
+                        out: _Collector) -> None:
+    """A controller with ``reference_preview: true`` gets the reference over its horizon: the
+    profile of the source signal that drives its ``v_ref`` (with the connection's scale and offset)."""
+    from cosim.participants.sources import Profile, SourceParticipant
+
+    for pspec in spec.participants:
+        controller = getattr(participants.get(pspec.name), "controller", None)
+        if not getattr(getattr(controller, "config", None), "reference_preview", False):
+            continue
+        where = join(join(pspec.path, "parameters"), "reference_preview")
+        driver = next((c for c in connections if (c.target.participant, c.target.variable) == (pspec.name, "v_ref")),
+                      None)
+        source = participants.get(driver.source.participant) if driver is not None else None
+        profile = source.profiles.get(driver.source.variable) if isinstance(source, SourceParticipant) else None
+        if not isinstance(profile, Profile):
+            out.add(where, f"reference_preview needs {pspec.name}.v_ref driven by a source participant's Real profile "
+                           f"(the reference over the horizon is that profile's); it is driven by "
+                           f"{driver.source if driver is not None else 'nothing'}")
+            continue
+        scale, offset = driver.scale, driver.offset
+        controller.reference_profile = profile if (scale, offset) == (1.0, 0.0) else (
+            lambda t, p=profile, a=scale, b=offset: a * p(t) + b)
+
+
 def build_system(spec: RunSpec) -> System:
     """Check everything and build the participants; ConfigError listing every problem."""
     if any(p.kind == "ssp" for p in spec.participants):
@@ -292,6 +317,7 @@ def build_system(spec: RunSpec) -> System:
         out.add(join(path, problem.field) if problem.field else path, problem.message)
 
     _overridden_driven_inputs(spec, participants, resolved, out)
+    _reference_previews(spec, participants, resolved, out)
     recorded = _record_list(spec, participants, out)
     if spec.metrics is not None and not out.problems:
         from cosim.report.metrics import METRICS
