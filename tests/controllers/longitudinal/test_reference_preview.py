@@ -91,8 +91,8 @@ def test_preview_needs_a_source_profile_driving_v_ref(built_fmus, tmp_path):
 
 
 def test_the_native_controller_fmu_refuses_preview():
-    from cosim.export.native_controller import NativeExportError, _check_native
     from controllers.longitudinal.mpc import LongitudinalMPCConfig
+    from cosim.export.native_controller import NativeExportError, _check_native
 
     with pytest.raises(NativeExportError, match="reference_preview = true"):
         _check_native("longitudinal_mpc", LongitudinalMPCConfig(reference_preview=True))
