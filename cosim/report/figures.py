@@ -27,9 +27,9 @@ def _decimation(metadata: Mapping[str, Mapping] | None, label: str, name: str) -
 
 # Okabe & Ito's colour-blind-safe palette (without its vermilion, the reference run's colour), each
 # with its own dash pattern and marker, so that the baselines stay apart in grey print too.
-_PALETTE = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#000000", "#F0E442")
-_DASHES = ((5, 2), (1, 1.5), (6, 2, 1, 2), (3, 1.5), (8, 2, 1, 2, 1, 2), (2, 3), (10, 3))
-_MARKERS = ("o", "s", "^", "D", "v", "P", "X")
+_PALETTE = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#000000", "#F0E442", "#999999")
+_DASHES = ((5, 2), (1, 1.5), (6, 2, 1, 2), (3, 1.5), (8, 2, 1, 2, 1, 2), (2, 3), (10, 3), (4, 1, 1, 1))
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 REFERENCE_STYLE = {"color": "#D55E00", "linewidth": 2.4, "zorder": 5}
 
 

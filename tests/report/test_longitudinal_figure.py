@@ -51,12 +51,12 @@ def test_panels_follow_the_paper_and_legends_clear_the_titles(monkeypatch, tmp_p
 
 
 def test_every_run_has_its_own_colour_dash_and_marker(monkeypatch, tmp_path):
-    fig = _drawn(monkeypatch, tmp_path, runs=8)
+    fig = _drawn(monkeypatch, tmp_path, runs=9)  # paper1_compare.yaml: the adaptive run and 8 others
     speed = next(ax for ax in fig.axes if ax.get_title(loc="left").startswith("(b)"))
     lines = [line for line in speed.get_lines() if line.get_label() not in ("v_ref",)]
-    assert len(lines) == 8
+    assert len(lines) == 9
     looks = {(line.get_color(), tuple(line.get_dashes() if hasattr(line, "get_dashes") else ()),
               line.get_marker(), line.get_linestyle()) for line in lines}
-    assert len(looks) == 8
+    assert len(looks) == 9
     markers = [line.get_marker() for line in lines[1:]]
-    assert len(set(markers)) == 7  # grey print: the baselines differ in marker, not only in colour
+    assert len(set(markers)) == 8  # grey print: the baselines differ in marker, not only in colour
