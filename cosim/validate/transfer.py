@@ -22,6 +22,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from cosim.validate.suite import RunTask, apply_variant, parsed_run
+from cosim.validate.suite import _file_hash as file_hash
 
 
 def task_files(task: RunTask) -> list[Path]:
@@ -33,14 +34,6 @@ def task_files(task: RunTask) -> list[Path]:
             if path is not None and Path(path) not in files:
                 files.append(Path(path))
     return files
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def scatter_files(client, tasks: list[RunTask]) -> dict[str, dict[str, tuple[str, object]]]:
@@ -56,7 +49,7 @@ def scatter_files(client, tasks: list[RunTask]) -> dict[str, dict[str, tuple[str
             if not path.is_file():
                 continue
             if path not in hashes:
-                hashes[path] = _sha256(path)
+                hashes[path] = file_hash(path)  # computed once already for the runs' digests
             digest = hashes[path]
             if digest not in by_hash:
                 # on every worker: a worker that dies with a crashing run must not take the only
