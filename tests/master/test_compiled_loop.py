@@ -72,13 +72,27 @@ def test_every_example_run_file_is_compared():
     assert len(RUN_FILES) == 7
 
 
+def _as_fmi3(path, folder):
+    """The run file with every FMU swapped for its FMI 3.0 build (paths made absolute)."""
+    text = path.read_text().replace("../fmus/build/", f"{SCENARIOS.parent}/fmus/build/").replace(".fmu", "-fmi3.fmu")
+    text = text.replace("file: paper1_road.csv", f"file: {SCENARIOS / 'paper1_road.csv'}")
+    copy = folder / path.name
+    copy.write_text(text)
+    return copy
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("path", RUN_FILES, ids=[p.stem for p in RUN_FILES])
-def test_example_scenario_bit_identical(path, algorithm, tmp_path, monkeypatch):
+def test_example_scenario_bit_identical(path, algorithm, fmi, tmp_path, monkeypatch):
+    if fmi == 3:
+        path = _as_fmi3(path, tmp_path)
+        assert "-fmi3.fmu" in path.read_text()
     python, meta_py, out_py = _run(path, tmp_path, monkeypatch, "python", algorithm)
     fast, meta_c, out_c = _run(path, tmp_path, monkeypatch, "compiled", algorithm)
     assert python.ok and fast.ok, (python.error, fast.error)
     assert meta_py["loop"]["engine"] == "python" and meta_c["loop"] == {"engine": "compiled"}
+    assert {f["fmi_version"] for f in meta_c["fmus"].values()} == {fmi}
     assert meta_c["rows_recorded"] == meta_py["rows_recorded"] == meta_py["steps_total"] + 1
     assert _same_results(out_py, out_c) == []
 
