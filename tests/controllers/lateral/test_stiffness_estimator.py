@@ -1,0 +1,71 @@
+"""The cornering-stiffness estimator (RLS) in open loop on the linear bicycle FMU: it converges to
+the plant's true stiffness under a stated excitation and stays put without one."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from fmu_driver import Plant
+
+from controllers.lateral.bicycle_model import PARAMETER_SETS
+from controllers.lateral.stiffness_estimator import EstimatorTuning, StiffnessEstimator
+
+TS = 0.1  # the lateral MPC's sample period [s]
+
+
+def _drive(fmu, car: str, vx: float, Cf: float, Cr: float, steering, seconds: float):
+    """Step the FMU in 10 ms steps with the steering held over each 0.1 s sample (as the MPC
+    applies it); the estimator sees the FMU's ydot and psidot at every sample."""
+    p = PARAMETER_SETS[car]
+    estimator = StiffnessEstimator(p.m, p.Iz, p.lf, p.lr, p.Cf, p.Cr, TS)
+    with Plant(fmu) as plant:
+        plant.initialize(m=p.m, Iz=p.Iz, lf=p.lf, lr=p.lr, Cf=Cf, Cr=Cr, vx=vx)
+        t, delta = 0.0, 0.0
+        estimator.update(*plant.get("ydot", "psidot"), delta, vx)
+        for k in range(int(round(seconds / TS))):
+            delta = steering(k * TS)
+            plant.set(delta=delta)
+            for _ in range(10):
+                plant.do_step(t, 0.01)
+                t = round(t + 0.01, 9)
+            estimator.update(*plant.get("ydot", "psidot"), delta, vx)
+    return estimator
+
+
+def _weave(amplitude: float, period: float):
+    """The stated excitation: a sine of the steering with its second harmonic."""
+    return lambda t: amplitude * (math.sin(2 * math.pi * t / period) + 0.5 * math.sin(4 * math.pi * t / period))
+
+
+@pytest.mark.parametrize("car,vx", [("passenger_car", 10.0), ("passenger_car", 20.0), ("small_car", 3.0)])
+@pytest.mark.parametrize("front,rear", [(1.3, 0.7), (0.7, 1.3), (1.3, 1.3), (0.7, 0.7)])
+def test_converges_to_the_true_stiffness_within_5_percent(built_fmus, car, vx, front, rear):
+    p = PARAMETER_SETS[car]
+    amplitude = 0.02 if car == "passenger_car" else 0.05  # rad: about 1 and 3 degrees of steering
+    estimator = _drive(built_fmus["BicycleLateral"], car, vx, front * p.Cf, rear * p.Cr, _weave(amplitude, 2.0), 10.0)
+    Cf, Cr = estimator.stiffness
+    assert Cf == pytest.approx(front * p.Cf, rel=0.05) and Cr == pytest.approx(rear * p.Cr, rel=0.05)
+    assert estimator.trusted and estimator.updates >= 50
+
+
+def test_stays_put_without_excitation(built_fmus):
+    p = PARAMETER_SETS["passenger_car"]
+    estimator = _drive(built_fmus["BicycleLateral"], "passenger_car", 15.0, 1.3 * p.Cf, 0.7 * p.Cr,
+                       lambda t: 0.0, 30.0)  # straight driving: no slip, nothing to learn from
+    assert estimator.updates == 0 and not estimator.trusted
+    assert estimator.stiffness == (p.Cf, p.Cr)
+    assert np.allclose(estimator.P, np.eye(2) * EstimatorTuning().initial_std ** 2)  # no covariance wind-up
+
+
+def test_bounds_hold_on_nonsense_data():
+    p = PARAMETER_SETS["passenger_car"]
+    estimator = StiffnessEstimator(p.m, p.Iz, p.lf, p.lr, p.Cf, p.Cr, TS)
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        estimator.update(*rng.normal(0, 1, 2), float(rng.normal(0, 0.1)), 10.0)
+    Cf, Cr = estimator.stiffness
+    assert 0.5 * p.Cf <= Cf <= 2 * p.Cf and 0.5 * p.Cr <= Cr <= 2 * p.Cr
+    with pytest.raises(ValueError, match="forgetting"):
+        EstimatorTuning(forgetting=1.5)
