@@ -8,7 +8,7 @@ The lateral bicycle model's velocity states ``w = (ydot, psidot)`` (per-tyre sti
 
 Between two controller samples (period ``Ts``, steering ``delta_{k-1}`` held, as the MPC applies
 it) this is exactly ``w_k = Ad w_{k-1} + Bd delta_{k-1}`` with the zero-order-hold ``Ad``, ``Bd``
-(one matrix exponential), so the filter predicts the measured ``w_k`` from ``w_{k-1}`` without
+(in closed form, :func:`zoh_2x2`), so the filter predicts the measured ``w_k`` from ``w_{k-1}`` without
 differentiating a measurement and without an integration-rule error. The state of the filter is
 the stiffness relative to its nominal value, ``theta = theta_nom * x`` (a random walk: the
 forgetting factor ``forgetting`` inflates its covariance by ``1/forgetting`` per update); the
@@ -26,6 +26,8 @@ over a sample (``(e_v, vx e_r) / (g Ts)``, variance ``noise_std^2``). Further:
 
 from __future__ import annotations
 
+import cmath
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,18 +103,15 @@ class StiffnessEstimator:
 
     def predicted(self, x: np.ndarray, w: np.ndarray, delta: float, vx: float) -> np.ndarray:
         """``w_k`` predicted from ``w_{k-1}`` over one sample with stiffness ratios ``x``."""
-        from scipy.linalg import expm
-
         cf, cr = 2.0 * self.nominal * x
         m, Iz, lf, lr = self.m, self.Iz, self.lf, self.lr
-        M = np.zeros((3, 3))
-        M[0, 0] = -(cf + cr) / (m * vx)
-        M[0, 1] = -vx - (cf * lf - cr * lr) / (m * vx)
-        M[1, 0] = -(cf * lf - cr * lr) / (Iz * vx)
-        M[1, 1] = -(cf * lf * lf + cr * lr * lr) / (Iz * vx)
-        M[0, 2], M[1, 2] = cf / m, cf * lf / Iz
-        E = expm(M * self.Ts)
-        return E[:2, :2] @ w + E[:2, 2] * delta
+        a11 = -(cf + cr) / (m * vx)
+        a12 = -vx - (cf * lf - cr * lr) / (m * vx)
+        a21 = -(cf * lf - cr * lr) / (Iz * vx)
+        a22 = -(cf * lf * lf + cr * lr * lr) / (Iz * vx)
+        (d11, d12, d21, d22), (g1, g2) = zoh_2x2(a11, a12, a21, a22, cf / m, cf * lf / Iz, self.Ts)
+        return np.array([d11 * w[0] + d12 * w[1] + g1 * delta, d21 * w[0] + d22 * w[1] + g2 * delta])
+
 
     def update(self, ydot: float, psidot: float, delta: float, vx: float) -> bool:
         """Take the sample at ``t_k`` (``delta``: the steering held over ``[t_{k-1}, t_k)``);
@@ -144,3 +143,41 @@ class StiffnessEstimator:
         self.P = 0.5 * (self.P + self.P.T)
         self.updates += 1
         return True
+
+
+def _phi1(z: complex) -> complex:
+    """``(e^z - 1) / z``, accurate near 0."""
+    if abs(z) < 1e-3:  # the series: its first omitted term is below 1e-14
+        return 1.0 + z / 2.0 + z * z / 6.0 + z * z * z / 24.0
+    if z.imag == 0.0:
+        return math.expm1(z.real) / z.real
+    return (cmath.exp(z) - 1.0) / z  # |z| >= 1e-3: the cancellation costs at most 1e-13
+
+
+def zoh_2x2(a11: float, a12: float, a21: float, a22: float, b1: float, b2: float, T: float):
+    """The zero-order hold of ``w' = A w + b u`` over ``T``: ``(Ad, bd)`` with ``Ad = e^{AT}``
+    (row by row: ``(d11, d12, d21, d22)``) and ``bd = int_0^T e^{As} ds b``, in closed form from
+    the eigenvalues ``lambda = s +- delta`` of the 2x2 ``A`` (``s = tr A / 2``), so no matrix
+    exponential is needed:
+
+        e^{At} = (e^{l1 t} + e^{l2 t})/2 I + (e^{l1 t} - e^{l2 t})/(2 delta) (A - s I)
+
+    and the same with ``int_0^T e^{l s} ds = T phi1(l T)``; a double eigenvalue (``delta`` -> 0)
+    takes the limits ``t e^{st}`` and its integral."""
+    s = 0.5 * (a11 + a22)
+    delta = cmath.sqrt(s * s - (a11 * a22 - a12 * a21))
+    l1, l2 = s + delta, s - delta
+    e1, e2 = cmath.exp(l1 * T), cmath.exp(l2 * T)
+    f1, f2 = T * _phi1(l1 * T), T * _phi1(l2 * T)
+    if abs(delta) * T > 1e-6:
+        c, k = 0.5 * (e1 + e2), (e1 - e2) / (2.0 * delta)
+        ci, ki = 0.5 * (f1 + f2), (f1 - f2) / (2.0 * delta)
+    else:  # a double eigenvalue s: e^{At} = e^{sT} (I + (A - sI) T)
+        es = cmath.exp(s * T)
+        c, k = es, T * es
+        ci = T * _phi1(s * T)
+        ki = T * T / 2.0 if abs(s * T) < 1e-5 else (es * (s * T - 1.0) + 1.0) / (s * s)
+    m11, m22 = a11 - s, a22 - s  # A - s I
+    Ad = ((c + k * m11).real, (k * a12).real, (k * a21).real, (c + k * m22).real)
+    i11, i12, i21, i22 = ci + ki * m11, ki * a12, ki * a21, ci + ki * m22  # int_0^T e^{As} ds
+    return Ad, ((i11 * b1 + i12 * b2).real, (i21 * b1 + i22 * b2).real)

@@ -69,3 +69,22 @@ def test_bounds_hold_on_nonsense_data():
     assert 0.5 * p.Cf <= Cf <= 2 * p.Cf and 0.5 * p.Cr <= Cr <= 2 * p.Cr
     with pytest.raises(ValueError, match="forgetting"):
         EstimatorTuning(forgetting=1.5)
+
+
+def test_the_closed_form_zero_order_hold_equals_the_matrix_exponential():
+    from scipy.linalg import expm
+
+    from controllers.lateral.stiffness_estimator import zoh_2x2
+
+    rng = np.random.default_rng(0)
+    cases = [rng.normal(0, 5, 6) for _ in range(500)]
+    cases += [np.array(c, dtype=float) for c in ([-2, 0, 0, -2, 1, 1], [-2, 1e-12, 0, -2, 1, 1], [0, 1, 0, 0, 1, 0.5],
+                                                  [0, 0, 0, 0, 1, 2], [-6.6, -6.19, 2.09, -7.78, 24, 15])]
+    for a11, a12, a21, a22, b1, b2 in cases:  # real, complex and double eigenvalues, a singular A
+        M = np.zeros((3, 3))
+        M[:2, :2] = [[a11, a12], [a21, a22]]
+        M[:2, 2] = [b1, b2]
+        E = expm(M * TS)
+        Ad, bd = zoh_2x2(a11, a12, a21, a22, b1, b2, TS)
+        np.testing.assert_allclose(np.reshape(Ad, (2, 2)), E[:2, :2], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(bd, E[:2, 2], rtol=1e-12, atol=1e-12)
