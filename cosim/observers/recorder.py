@@ -98,16 +98,9 @@ class Recorder:
 
     def _bind(self) -> None:
         algorithm = self._algorithm
-        sources, value_sources = [], []
-        for column in self._signals:
-            participant, variable = split_signal(self._sources_of[column], algorithm.names)
-            lane, index = algorithm.participants[participant].buffers.output_slot(variable)
-            if lane == "real":
-                sources.append((algorithm.published(participant), index))
-            else:
-                value_sources.append((algorithm.published_values(participant), index))
-        self._sources = sources
-        self._value_sources = value_sources
+        real, value = self.chunk_columns()
+        self._sources = [(algorithm.published(participant), index) for participant, index in real]
+        self._value_sources = [(algorithm.published_values(participant), index) for participant, index, _ in value]
 
     # -- the compiled stepping loop writes rows into the chunk (cosim.master.compiled) -----------
 

@@ -7,6 +7,7 @@ import textwrap
 import numpy as np
 import pandas as pd
 import pytest
+from longitudinal_runs import step_road_text
 from project import SCENARIOS
 
 import controllers
@@ -17,26 +18,7 @@ from cosim.system import build_system, load_system
 
 
 def step_run(fmu, mpc_params, stop=40.0):
-    text = textwrap.dedent(f"""\
-        time: {{stop: {stop}, step: 0.1}}
-        participants:
-          plant: {{fmu: "{fmu}", role: longitudinal_plant, parameters: {{v0: 15.0}}}}
-          mpc: {{controller: longitudinal_mpc, parameters: {mpc_params}}}
-          road:
-            source:
-              v_ref: {{profile: step, times: [0, 5], values: [15, 20], unit: m/s}}
-              theta: {{profile: constant, value: 0.0, unit: rad}}
-              s: {{profile: constant, value: 0.1, unit: "1"}}
-        connections:
-          - {{from: plant.v, to: mpc.v}}
-          - {{from: road.v_ref, to: mpc.v_ref}}
-          - {{from: road.theta, to: mpc.theta}}
-          - {{from: road.s, to: mpc.s}}
-          - {{from: mpc.u, to: plant.u}}
-          - {{from: road.theta, to: plant.theta}}
-          - {{from: road.s, to: plant.s}}
-        record: [plant.v, mpc.u, mpc.du, mpc.J, mpc.fallback]
-        """)
+    text = step_road_text(fmu, mpc_params, 15.0, 5, 15, 20, stop, "plant.v, mpc.u, mpc.du, mpc.J, mpc.fallback")
     result = run_system(build_system(parse_run_text(text, "step.yaml")))
     assert result.ok, result.error
     return result.frame

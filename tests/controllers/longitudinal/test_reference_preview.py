@@ -4,10 +4,9 @@ plant FMU, OSQP and the run's builder."""
 
 from __future__ import annotations
 
-import textwrap
-
 import numpy as np
 import pytest
+from longitudinal_runs import step_road_text
 from project import SCENARIOS
 
 from cosim.errors import ConfigError
@@ -22,28 +21,10 @@ def _run(path, preview: bool, **more):
     return result.frame
 
 
-def _step_road(tmp_path, fmu) -> "Path":  # noqa: F821 - a pathlib.Path
+def _step_road(tmp_path, fmu):
     path = tmp_path / "step.yaml"
-    path.write_text(textwrap.dedent(f"""\
-        time: {{stop: 20.0, step: 0.1}}
-        participants:
-          plant: {{fmu: "{fmu}", role: longitudinal_plant, parameters: {{v0: 20.0}}}}
-          mpc: {{controller: longitudinal_mpc, parameters: {{weights: fixed, ny: 20, nu: 5}}}}
-          road:
-            source:
-              v_ref: {{profile: step, times: [0, 10], values: [20, 25], unit: m/s}}
-              theta: {{profile: constant, value: 0.0, unit: rad}}
-              s: {{profile: constant, value: 0.1, unit: "1"}}
-        connections:
-          - {{from: plant.v, to: mpc.v}}
-          - {{from: road.v_ref, to: mpc.v_ref}}
-          - {{from: road.theta, to: mpc.theta}}
-          - {{from: road.s, to: mpc.s}}
-          - {{from: mpc.u, to: plant.u}}
-          - {{from: road.theta, to: plant.theta}}
-          - {{from: road.s, to: plant.s}}
-        record: [plant.v, mpc.u, mpc.v_ref]
-        """))
+    path.write_text(step_road_text(fmu, "{weights: fixed, ny: 20, nu: 5}", 20.0, 10, 20, 25, 20.0,
+                                   "plant.v, mpc.u, mpc.v_ref"))
     return path
 
 
