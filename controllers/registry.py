@@ -45,6 +45,9 @@ BUILTIN: tuple[BuiltinController, ...] = (
     BuiltinController("lateral_mpc", "controllers.lateral.mpc", "LateralMPC", "LateralMPCConfig",
                       "lateral lane-change / obstacle-avoidance MPC (paper 2): ZOH bicycle model, offset-free "
                       "Kalman estimator, soft lane and obstacle constraints, QP solved by OSQP"),
+    BuiltinController("obstacle_clearance", "controllers.lateral.clearance_monitor", "ClearanceMonitor",
+                      "ClearanceMonitorConfig",
+                      "body-obstacle clearance of the plant's pose at every sample (a monitor, not a controller)"),
 )
 _BUILTIN = {b.name: b for b in BUILTIN}
 _REGISTRY: dict[str, ControllerSpec] = {}

@@ -274,7 +274,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     limits = Limits(args.timeout, args.call_timeout) if args.timeout or args.call_timeout else None
     result = run_suite(args.suite, args.out, workers=args.workers, dask=args.dask, resume=args.resume,
-                       progress=not args.quiet, limits=limits)
+                       progress=not args.quiet, limits=limits, overrides=_overrides(args.set))
     c = counts(result.verdicts)
     if not args.quiet:
         print(f"{result.suite.name}: {len(result.suite.runs)} runs ({result.executed} executed, "
@@ -470,6 +470,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run on a Dask cluster: a scheduler address (tcp://host:8786) or 'local' for a LocalCluster")
     p.add_argument("--resume", action="store_true",
                    help="skip runs whose results for the same inputs (content hash) are already in DIR")
+    p.add_argument("--set", action="append", metavar="P.NAME=VALUE", default=[],
+                   help="set a parameter in every run, after the suite's variants (repeatable), e.g. "
+                        "--set mpc.adaptation=none")
     _timeout_options(p)
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no summary line")
     p.set_defaults(func=_cmd_validate)

@@ -5,7 +5,7 @@
 #   cosim run scenarios/paper2_obstacle.yaml --out out/paper2_obstacle --plot
 name: paper2_obstacle
 description: Lateral MPC, passenger car at 10 m/s, static obstacle in the lane, through StepperActuator -> BicycleLateral
-time: {start: 0.0, stop: 10.0, step: 0.01}
+time: {start: 0.0, stop: 20.0, step: 0.01}        # the obstacle is passed at 5 s (10 m/s); settled after
 algorithm: gauss-seidel
 
 participants:
@@ -24,6 +24,10 @@ participants:
     fmu: ../fmus/build/BicycleLateral.fmu
     role: lateral_plant
     parameters: {vx: 10.0}                          # passenger-car defaults of the FMU
+  monitor:                                          # the clearance at every 10 ms step (mpc.clearance: every 0.1 s)
+    controller: obstacle_clearance
+    parameters: {sample_period: 0.01, obstacle_X: 50.0, obstacle_Y: 0.0, obstacle_length: 5.0, obstacle_width: 2.0,
+                 car_length: 5.0, car_width: 2.0}
   speed:
     source:
       vx: {profile: constant, value: 10.0, unit: m/s, description: forward speed (equal to plant.vx)}
@@ -39,9 +43,12 @@ connections:
   - {from: actuator.delta, to: mpc.delta}
   - {from: mpc.delta_cmd, to: actuator.delta_cmd}
   - {from: actuator.delta, to: plant.delta}
+  - {from: plant.X, to: monitor.X}
+  - {from: plant.Y, to: monitor.Y}
+  - {from: plant.psi, to: monitor.psi}
 
 record: [plant.X, plant.Y, plant.y, plant.psi, plant.psidot, mpc.delta_cmd, mpc.ddelta, actuator.delta,
-         mpc.y_ref, mpc.psi_ref, mpc.clearance, mpc.clearance_min, mpc.slack, mpc.d_delta, mpc.d_psi,
+         mpc.y_ref, mpc.psi_ref, mpc.clearance, mpc.clearance_min, monitor.clearance, mpc.slack, mpc.d_delta, mpc.d_psi,
          mpc.solve_time, mpc.iterations, mpc.status, mpc.fallback]
 metrics: {kind: lateral}
 output: {dir: out/paper2_obstacle, format: [csv]}

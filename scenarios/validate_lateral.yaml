@@ -1,12 +1,17 @@
 # Validation suite: the speed-scheduled lateral MPC of paper 2 (passenger car, lane change through
-# the stepper actuator) against both lateral plants, five speeds and the cornering stiffness
-# +-30 % (front and rear together). 50 runs.
+# the stepper actuator), estimating the cornering stiffness while it drives (adaptation: stiffness),
+# against both lateral plants, five speeds and the cornering stiffness +-30 % (front and rear
+# together). 50 runs.
 #   cosim validate scenarios/validate_lateral.yaml --out out/validate_lateral
+# The paper's fixed-model controller on the same plants (5 of the 50 runs fail, docs/validation.md):
+#   cosim validate scenarios/validate_lateral.yaml --out out/validate_lateral_fixed --set mpc.adaptation=none
 # The nonlinear twin (Pacejka tyres) replaces the linear bicycle by changing one line (the FMU).
 name: validate_lateral
 description: Lateral MPC over plants, speeds and cornering stiffness
 base: paper2_lane_change_car.yaml
 matrix:
+  controller:
+    - {label: adaptive, set: {mpc.adaptation: stiffness}}
   plant:
     - {label: linear}
     - {label: nonlinear, fmu: {plant: ../fmus/build/BicycleNonlinear.fmu}}

@@ -34,6 +34,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from controllers.base import ParameterError, Signal
+from controllers.lateral.adaptation import NOMINAL, StiffnessAdaptation
 from controllers.lateral.bicycle_model import (
     PARAMETER_SETS,
     BicycleParameters,
@@ -50,6 +51,7 @@ from controllers.lateral.reference import (
     Road,
     rectangle_clearance,
 )
+from controllers.lateral.stiffness_estimator import EstimatorTuning
 from controllers.qp import QPResult, QPSettings, QPSolver
 
 __all__ = ["PAPER_WEIGHTS", "SET_DEFAULTS", "LateralMPC", "LateralMPCConfig"]
@@ -147,6 +149,20 @@ class LateralMPCConfig:
     kf_r_Y: float = 1e-4
     kf_r_psi: float = 1e-4
     delta_source: Literal["command", "measured"] = "command"
+    # stiffness adaptation (docs/lateral-mpc.md, "Adaptive stiffness")
+    adaptation: Literal["none", "stiffness"] = "none"
+    stiffness_resolution: float = 0.02
+    est_forgetting: float = 0.995
+    est_initial_std: float = 0.5
+    est_noise_std: float = 0.002
+    est_min_slip: float = 2e-3
+    est_max_slip: float = 0.08
+    est_low: float = 0.5
+    est_high: float = 2.0
+    est_min_updates: int = 5
+    est_trust_std: float = 0.1
+    est_delay_max: float = 0.05
+    est_delay_initial_std: float = 0.02
     # solver
     eps_abs: float = 1e-5
     eps_rel: float = 1e-5
@@ -200,7 +216,12 @@ class LateralMPCConfig:
             p.append(f"|delta_initial| ({self.delta_initial}) must be <= delta_max ({r['delta_max']})")
         if self.scenario == "lane_change" and r["target_lane"] == self.start_lane:
             p.append("the lane change needs target_lane != start_lane")
+        if not (math.isfinite(self.stiffness_resolution) and 0 < self.stiffness_resolution <= 0.5):
+            p.append(f"stiffness_resolution must be in (0, 0.5] (a relative step), got {self.stiffness_resolution}")
+        if self.adaptation == "stiffness" and not self.est_delay_max < self.sample_period:
+            p.append(f"est_delay_max ({self.est_delay_max} s) must be below sample_period ({self.sample_period} s)")
         checks = [lambda: self.vehicle, lambda: self.road, lambda: self.qp_settings, lambda: self.covariances,
+                  lambda: self.estimator_tuning,
                   lambda: self.lane_change, lambda: self.obstacle, self._road_fits]
         for check in checks:
             try:
@@ -265,6 +286,15 @@ class LateralMPCConfig:
         return KalmanCovariances(self.kf_q_state, self.kf_q_steering, self.kf_q_heading, self.kf_r_Y, self.kf_r_psi)
 
     @property
+    def estimator_tuning(self) -> EstimatorTuning:
+        try:
+            return EstimatorTuning(self.est_forgetting, self.est_initial_std, self.est_noise_std, self.est_min_slip,
+                                   self.est_max_slip, self.est_low, self.est_high, self.est_min_updates,
+                                   self.est_trust_std, self.est_delay_max, self.est_delay_initial_std)
+        except ValueError as exc:
+            raise ParameterError(f"est_*: {exc}") from exc
+
+    @property
     def qp_settings(self) -> QPSettings:
         try:
             return QPSettings(eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
@@ -301,6 +331,11 @@ _OUTPUTS = (
     Signal("d_delta", "rad", "estimated steering-bias disturbance (0 if not modelled)"),
     Signal("d_psi", "rad", "estimated heading output disturbance"),
     Signal("vx_model", "m/s", "speed the prediction model is linearised at"),
+    Signal("Cf_model", "N/rad", "front cornering stiffness per tyre of the prediction model"),
+    Signal("Cr_model", "N/rad", "rear cornering stiffness per tyre of the prediction model"),
+    Signal("Cf_est", "N/rad", "estimated front cornering stiffness per tyre (nominal with adaptation: none)"),
+    Signal("Cr_est", "N/rad", "estimated rear cornering stiffness per tyre (nominal with adaptation: none)"),
+    Signal("stiffness_trusted", "1", "1 once the stiffness estimate is trusted and used (adaptation: stiffness)"),
 )
 
 
@@ -349,7 +384,10 @@ class LateralMPC:
         r = c.resolved
         self._delta_max, self._ddelta_max = r["delta_max"], r["delta_rate_max"] * c.sample_period
         self._models = DiscreteModelCache(c.vehicle, c.sample_period, c.vx_resolution, c.vx_min)
-        self._ops: OrderedDict[float, _OperatingPoint] = OrderedDict()
+        self._model_caches: dict[tuple[float, float], DiscreteModelCache] = {NOMINAL: self._models}
+        self._ops: OrderedDict[tuple[float, tuple[float, float]], _OperatingPoint] = OrderedDict()
+        self._adaptation = (StiffnessAdaptation(c.vehicle, c.sample_period, c.estimator_tuning, c.stiffness_resolution)
+                            if c.adaptation == "stiffness" else None)
         weights = [c.w_Y, c.w_psi] + ([c.w_psidot] if c.w_psidot > 0 else [])
         self._qpdef = LateralQP(c.N, c.Nc, weights, c.w_ddelta, c.w_delta, c.slack_weight, c.slack_weight_linear)
         self._obstacle = c.obstacle
@@ -376,14 +414,20 @@ class LateralMPC:
             rows.append(np.eye(aug.nz)[3])
         return np.array(rows)
 
-    def _operating_point(self, vx: float) -> _OperatingPoint:
+    def _operating_point(self, vx: float, stiffness: tuple[float, float] = NOMINAL) -> _OperatingPoint:
+        """The operating point at speed ``vx`` [m/s] and the stiffness ratios ``stiffness``."""
         c = self.config
-        key = self._models.operating_speed(vx)
+        speed = self._models.operating_speed(vx)
+        key = (speed, stiffness)
         op = self._ops.get(key)
         if op is not None:
             self._ops.move_to_end(key)
             return op
-        model = self._models(key)
+        models = self._model_caches.get(stiffness)
+        if models is None:
+            models = self._model_caches[stiffness] = DiscreteModelCache(
+                self._adaptation.vehicle(stiffness), c.sample_period, c.vx_resolution, c.vx_min)
+        model = models(speed)
         aug = augment(model.Ad, model.Bd, c.disturbance_model)
         gain = F = Fb = None
         if c.estimator == "kalman":
@@ -407,6 +451,8 @@ class LateralMPC:
         self._clearance_min = NO_OBSTACLE_CLEARANCE
         self._reference.reset()
         self._qp.reset()
+        if self._adaptation is not None:
+            self._adaptation.reset()
         self.last_result: QPResult | None = None
 
     def step(self, t: float, inputs: Mapping[str, float]) -> dict[str, float]:
@@ -418,8 +464,10 @@ class LateralMPC:
                              f"X={X}, vx={vx}")
         if not vx > 0:
             raise ValueError(f"vx must be > 0 (the bicycle model has 1/vx terms), got {vx}")
-        op = self._operating_point(vx if c.scheduling == "scheduled" else c.vx_lin)
-        z = self._estimate(op, Y, ydot, psi, psidot, inputs)
+        u_held = self._held_steering(inputs)
+        stiffness = NOMINAL if self._adaptation is None else self._adaptation.update(ydot, psidot, u_held, vx)
+        op = self._operating_point(vx if c.scheduling == "scheduled" else c.vx_lin, stiffness)
+        z = self._estimate(op, Y, ydot, psi, psidot, u_held)
         preview = self._reference.preview(X, vx, c.sample_period, c.N)
         r = self._r
         r[0::self._n_t] = preview.Y_ref
@@ -448,11 +496,28 @@ class LateralMPC:
             "J": J, "solve_time": result.solve_time, "iterations": float(result.iterations),
             "status": float(result.status_val), "fallback": 1.0 if result.fallback else 0.0,
             "d_delta": d_delta,
-            "d_psi": float(z[h]), "vx_model": op.model.vx,
+            "d_psi": float(z[h]), "vx_model": op.model.vx, **self._stiffness_outputs(stiffness),
         }
 
     # -- pieces ----------------------------------------------------------------------------------
-    def _estimate(self, op: _OperatingPoint, Y, ydot, psi, psidot, inputs) -> np.ndarray:
+    def _held_steering(self, inputs: Mapping[str, float]) -> float:
+        """The steering [rad] held over the last interval: the last command, or the measured angle."""
+        if self.config.delta_source == "command":
+            return self._delta_prev
+        u = float(inputs["delta"])
+        if not math.isfinite(u):
+            raise ValueError(f"the measured delta must be finite, got {u}")
+        return u
+
+    def _stiffness_outputs(self, stiffness: tuple[float, float]) -> dict[str, float]:
+        v = self.config.vehicle
+        if self._adaptation is None:
+            return {"Cf_model": v.Cf, "Cr_model": v.Cr, "Cf_est": v.Cf, "Cr_est": v.Cr, "stiffness_trusted": 0.0}
+        Cf_est, Cr_est = self._adaptation.estimator.stiffness
+        return {"Cf_model": v.Cf * stiffness[0], "Cr_model": v.Cr * stiffness[1], "Cf_est": Cf_est, "Cr_est": Cr_est,
+                "stiffness_trusted": float(self._adaptation.adopted)}
+
+    def _estimate(self, op: _OperatingPoint, Y, ydot, psi, psidot, u: float) -> np.ndarray:
         measured = np.zeros(op.aug.nz)
         measured[:4] = (Y, ydot, psi, psidot)
         if op.gain is None:  # estimator: none, the measured state, no disturbance
@@ -460,9 +525,6 @@ class LateralMPC:
         if self._z is None:  # first step: start from the measured state, no disturbance
             return measured
         prev = self._op_prev
-        u = self._delta_prev if self.config.delta_source == "command" else float(inputs["delta"])
-        if not math.isfinite(u):
-            raise ValueError(f"the measured delta must be finite, got {u}")
         if prev is op:  # z = (I - MC)(A z + B u) + M y
             return op.F @ self._z + op.Fb * u + op.gain @ np.array([Y, psi])
         prior = prev.aug.A @ self._z + prev.aug.B[:, 0] * u  # the model of the last interval

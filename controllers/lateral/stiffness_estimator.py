@@ -6,22 +6,36 @@ The lateral bicycle model's velocity states ``w = (ydot, psidot)`` (per-tyre sti
     A = [[-(cf + cr)/(m vx),          -vx - (cf lf - cr lr)/(m vx)],
          [-(cf lf - cr lr)/(Iz vx),   -(cf lf^2 + cr lr^2)/(Iz vx)]],     B = [cf/m, cf lf/Iz]
 
-Between two controller samples (period ``Ts``, steering ``delta_{k-1}`` held, as the MPC applies
-it) this is exactly ``w_k = Ad w_{k-1} + Bd delta_{k-1}`` with the zero-order-hold ``Ad``, ``Bd``
-(in closed form, :func:`zoh_2x2`), so the filter predicts the measured ``w_k`` from ``w_{k-1}`` without
-differentiating a measurement and without an integration-rule error. The state of the filter is
-the stiffness relative to its nominal value, ``theta = theta_nom * x`` (a random walk: the
+Between two controller samples (period ``Ts``) the steering the controller applied at
+``t_{k-1}``, ``delta_{k-1}``, reaches the wheels after an effective actuator delay ``tau``
+(``0 <= tau <= delay_max``); before that the previous one, ``delta_{k-2}``, still acts. So,
+exactly, with the zero-order holds ``(E(h), g(h))`` over ``h`` (in closed form, :func:`zoh_2x2`):
+
+    w_k = E(Ts - tau) (E(tau) w_{k-1} + g(tau) delta_{k-2}) + g(Ts - tau) delta_{k-1}
+
+and the filter predicts the measured ``w_k`` from ``w_{k-1}`` without differentiating a
+measurement and without an integration-rule error. ``tau`` stands for whatever makes the wheels
+lag the command (a rate-limited stepper, a servo's bandwidth): left out, that lag biases the
+stiffness (by about -10 to -15 % behind the stepper actuator of the example run files, measured),
+because a slower response to the command looks like a softer tyre. ``delay_max = 0`` leaves it out.
+
+The state of the filter is ``x = (Cf / Cf_nom, Cr / Cr_nom, tau / Ts)`` (a random walk: the
 forgetting factor ``forgetting`` inflates its covariance by ``1/forgetting`` per update); the
-measurement Jacobian is taken by central differences. The residuals are scaled to acceleration
+measurement Jacobian is taken by forward differences. The residuals are scaled to acceleration
 over a sample (``(e_v, vx e_r) / (g Ts)``, variance ``noise_std^2``). Further:
 
 * **excitation monitoring**: a sample updates the estimate only when the interval carries
   information, ``|alpha_f| + |alpha_r| >= min_slip`` [rad] at either end (the slip angles
   ``alpha_f = delta - (ydot + lf psidot)/vx``, ``alpha_r = -(ydot - lr psidot)/vx``); without it
   (straight driving) the estimate and its covariance stay as they are: no drift, no wind-up;
-* **bounds**: each ratio ``x`` is kept in ``[low, high]`` (default 0.5 .. 2 x nominal);
+  nor when a slip angle exceeds ``max_slip`` [rad] (at either end, with either steering): beyond
+  it a real tyre is no longer linear, its force saturates, and a sample there would read as a
+  softer tyre (measured on the Pacejka twin at 20 m/s: the estimate fell to the lower bound and
+  the car spun);
+* **bounds**: each stiffness ratio is kept in ``[low, high]`` (default 0.5 .. 2 x nominal), the
+  delay in ``[0, delay_max]``;
 * **trust**: :attr:`StiffnessEstimator.trusted` once ``min_updates`` excited samples have been
-  taken and the relative standard deviation of both estimates is below ``trust_std``.
+  taken and the relative standard deviation of both stiffness estimates is below ``trust_std``.
 """
 
 from __future__ import annotations
@@ -40,30 +54,38 @@ class EstimatorTuning:
     """Tuning of :class:`StiffnessEstimator` (see the module docstring)."""
 
     forgetting: float = 0.995
-    initial_std: float = 0.5  # prior standard deviation of each ratio x
+    initial_std: float = 0.5  # prior standard deviation of each stiffness ratio
     noise_std: float = 0.002  # standard deviation of a scaled residual (acceleration over g)
     min_slip: float = 2e-3  # [rad] |alpha_f| + |alpha_r| below which a sample is not used
+    max_slip: float = 0.08  # [rad] a slip angle above which a sample is not used (tyre not linear)
     low: float = 0.5
     high: float = 2.0
-    min_updates: int = 10
+    min_updates: int = 5
     trust_std: float = 0.1
+    delay_max: float = 0.05  # [s] the largest effective actuator delay; 0: none estimated
+    delay_initial_std: float = 0.02  # [s] prior standard deviation of the delay (prior mean 0)
 
     def __post_init__(self):
         if not 0.0 < self.forgetting <= 1.0:
             raise ValueError(f"forgetting must be in (0, 1], got {self.forgetting}")
         if not 0.0 < self.low < 1.0 < self.high:
             raise ValueError(f"the bounds must satisfy 0 < low < 1 < high, got {self.low}, {self.high}")
-        for name in ("initial_std", "noise_std", "trust_std"):
+        if not self.max_slip > self.min_slip >= 0.0:
+            raise ValueError(f"need 0 <= min_slip < max_slip, got {self.min_slip}, {self.max_slip}")
+        for name in ("initial_std", "noise_std", "trust_std", "delay_initial_std"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not (math.isfinite(self.delay_max) and self.delay_max >= 0):
+            raise ValueError(f"delay_max must be >= 0 [s], got {self.delay_max}")
 
 
 class StiffnessEstimator:
-    """EKF estimate of ``(Cf, Cr)`` [N/rad per tyre] from samples of ``(ydot, psidot, delta, vx)``.
+    """EKF estimate of ``(Cf, Cr)`` [N/rad per tyre] and the actuator delay [s] from samples of
+    ``(ydot, psidot, delta, vx)``.
 
     ``m`` [kg], ``Iz`` [kg m^2], ``lf``, ``lr`` [m]: the vehicle (known); ``Cf``, ``Cr``: the
     nominal stiffnesses, the prior. Call :meth:`update` at every controller sample with the
-    measurements at ``t_k`` and the steering applied over ``[t_{k-1}, t_k)``.
+    measurements at ``t_k`` and the steering commanded at ``t_{k-1}``.
     """
 
     def __init__(self, m: float, Iz: float, lf: float, lr: float, Cf: float, Cr: float, Ts: float,
@@ -71,28 +93,50 @@ class StiffnessEstimator:
         if not (m > 0 and Iz > 0 and lf > 0 and lr > 0 and Cf > 0 and Cr > 0 and Ts > 0):
             raise ValueError("m, Iz, lf, lr, Cf, Cr and Ts must be > 0")
         self.m, self.Iz, self.lf, self.lr, self.Ts = m, Iz, lf, lr, Ts
-        self.nominal = np.array([Cf, Cr], dtype=float)
+        self.nominal = (float(Cf), float(Cr))
         self.tuning = tuning or EstimatorTuning()
+        if self.tuning.delay_max >= Ts:
+            raise ValueError(f"delay_max ({self.tuning.delay_max} s) must be below the sample period ({Ts} s)")
+        self._n = 3 if self.tuning.delay_max > 0 else 2
         self.reset()
 
     def reset(self) -> None:
         t = self.tuning
-        self.x = np.ones(2)  # the ratios to the nominal stiffness
-        self.P = np.eye(2) * t.initial_std ** 2
+        self._x = [1.0, 1.0, 0.0][: self._n]
+        variances = [t.initial_std ** 2, t.initial_std ** 2, (t.delay_initial_std / self.Ts) ** 2]
+        self._P = [[variances[i] if i == j else 0.0 for j in range(self._n)] for i in range(self._n)]
         self.updates = 0
         self._last: tuple[float, float, float, float] | None = None
 
     @property
+    def x(self) -> np.ndarray:
+        """The filter's state: the stiffness ratios to the nominal values (and ``tau / Ts``)."""
+        return np.array(self._x)
+
+    @property
+    def P(self) -> np.ndarray:
+        """The filter's covariance of :attr:`x`."""
+        return np.array(self._P)
+
+    @property
+    def ratios(self) -> tuple[float, float]:
+        """The stiffness estimates relative to the nominal ``(Cf, Cr)``."""
+        return self._x[0], self._x[1]
+
+    @property
     def stiffness(self) -> tuple[float, float]:
         """The current estimate ``(Cf, Cr)`` [N/rad per tyre]."""
-        Cf, Cr = self.nominal * self.x
-        return float(Cf), float(Cr)
+        return float(self.nominal[0] * self._x[0]), float(self.nominal[1] * self._x[1])
+
+    @property
+    def delay(self) -> float:
+        """The current estimate of the effective actuator delay [s] (0 when not estimated)."""
+        return self._x[2] * self.Ts if self._n == 3 else 0.0
 
     @property
     def relative_std(self) -> tuple[float, float]:
-        """The standard deviation of each estimate relative to it (from the RLS covariance)."""
-        std = np.sqrt(np.maximum(np.diag(self.P), 0.0))
-        return float(std[0] / self.x[0]), float(std[1] / self.x[1])
+        """The standard deviation of each stiffness estimate relative to it (from the covariance)."""
+        return (math.sqrt(max(self._P[0][0], 0.0)) / self._x[0], math.sqrt(max(self._P[1][1], 0.0)) / self._x[1])
 
     @property
     def trusted(self) -> bool:
@@ -101,46 +145,78 @@ class StiffnessEstimator:
     def _slips(self, ydot: float, psidot: float, delta: float, vx: float) -> tuple[float, float]:
         return delta - (ydot + self.lf * psidot) / vx, -(ydot - self.lr * psidot) / vx
 
-    def predicted(self, x: np.ndarray, w: np.ndarray, delta: float, vx: float) -> np.ndarray:
-        """``w_k`` predicted from ``w_{k-1}`` over one sample with stiffness ratios ``x``."""
-        cf, cr = 2.0 * self.nominal * x
+    def _matrices(self, xf: float, xr: float, vx: float):
+        cf, cr = 2.0 * self.nominal[0] * xf, 2.0 * self.nominal[1] * xr
         m, Iz, lf, lr = self.m, self.Iz, self.lf, self.lr
-        a11 = -(cf + cr) / (m * vx)
-        a12 = -vx - (cf * lf - cr * lr) / (m * vx)
-        a21 = -(cf * lf - cr * lr) / (Iz * vx)
-        a22 = -(cf * lf * lf + cr * lr * lr) / (Iz * vx)
-        (d11, d12, d21, d22), (g1, g2) = zoh_2x2(a11, a12, a21, a22, cf / m, cf * lf / Iz, self.Ts)
-        return np.array([d11 * w[0] + d12 * w[1] + g1 * delta, d21 * w[0] + d22 * w[1] + g2 * delta])
+        return (-(cf + cr) / (m * vx), -vx - (cf * lf - cr * lr) / (m * vx),
+                -(cf * lf - cr * lr) / (Iz * vx), -(cf * lf * lf + cr * lr * lr) / (Iz * vx), cf / m, cf * lf / Iz)
 
+    def predicted(self, x, w: tuple[float, float], delta0: float, delta1: float, vx: float, *,
+                  with_delay_gradient: bool = False):
+        """``w_k`` predicted from ``w_{k-1}`` over one sample with the parameters ``x`` (the
+        steering ``delta0`` for the delay, then ``delta1``); with ``with_delay_gradient`` also
+        ``dw_k / dtau = E(Ts - tau) B (delta0 - delta1)`` (module docstring; ``E(Ts - tau) E(tau)``
+        does not depend on ``tau``)."""
+        a11, a12, a21, a22, b1, b2 = self._matrices(x[0], x[1], vx)
+        v1, v2 = w
+        tau = x[2] * self.Ts if len(x) > 2 else 0.0
+        if tau > 0.0:
+            (d11, d12, d21, d22), (g1, g2) = zoh_2x2(a11, a12, a21, a22, b1, b2, tau)
+            v1, v2 = d11 * v1 + d12 * v2 + g1 * delta0, d21 * v1 + d22 * v2 + g2 * delta0
+        (d11, d12, d21, d22), (g1, g2) = zoh_2x2(a11, a12, a21, a22, b1, b2, self.Ts - tau)
+        w_k = (d11 * v1 + d12 * v2 + g1 * delta1, d21 * v1 + d22 * v2 + g2 * delta1)
+        if not with_delay_gradient:
+            return w_k
+        du = delta0 - delta1
+        return w_k, ((d11 * b1 + d12 * b2) * du, (d21 * b1 + d22 * b2) * du)
 
     def update(self, ydot: float, psidot: float, delta: float, vx: float) -> bool:
-        """Take the sample at ``t_k`` (``delta``: the steering held over ``[t_{k-1}, t_k)``);
+        """Take the sample at ``t_k`` (``delta``: the steering commanded at ``t_{k-1}``);
         True when it updated the estimate (the interval was excited)."""
         last, self._last = self._last, (ydot, psidot, delta, vx)
         if last is None or not vx > 0.1:
             return False
-        ydot0, psidot0, _, vx0 = last
+        ydot0, psidot0, delta0, vx0 = last
         t = self.tuning
-        excited = max(sum(map(abs, self._slips(ydot0, psidot0, delta, vx0))),
-                      sum(map(abs, self._slips(ydot, psidot, delta, vx))))
-        if excited < t.min_slip:
+        slips = (*self._slips(ydot0, psidot0, delta0, vx0), *self._slips(ydot0, psidot0, delta, vx0),
+                 *self._slips(ydot, psidot, delta, vx))
+        excited = max(abs(slips[2]) + abs(slips[3]), abs(slips[4]) + abs(slips[5]))
+        if excited < t.min_slip or max(map(abs, slips)) > t.max_slip:
             return False
         v = 0.5 * (vx0 + vx)
-        w0, w1 = np.array([ydot0, psidot0]), np.array([ydot, psidot])
-        scale = np.array([1.0, v]) / (G * self.Ts)  # residuals as acceleration over g
-        h = self.predicted(self.x, w0, delta, v)
-        H = np.empty((2, 2))
-        for j in range(2):
-            step = np.zeros(2)
-            step[j] = 1e-4 * max(1.0, abs(self.x[j]))
-            H[:, j] = (self.predicted(self.x + step, w0, delta, v) - self.predicted(self.x - step, w0, delta, v)) \
-                * scale / (2 * step[j])
-        P = self.P / t.forgetting
-        S = H @ P @ H.T + np.eye(2) * t.noise_std ** 2
-        K = P @ H.T @ np.linalg.inv(S)
-        self.x = np.clip(self.x + K @ ((w1 - h) * scale), t.low, t.high)
-        self.P = (np.eye(2) - K @ H) @ P
-        self.P = 0.5 * (self.P + self.P.T)
+        w0 = (ydot0, psidot0)
+        s1, s2 = 1.0 / (G * self.Ts), v / (G * self.Ts)  # residuals as acceleration over g
+        x, n = self._x, self._n
+        H = [[0.0] * n, [0.0] * n]  # d(scaled residual) / dx
+        if n == 3:
+            (h1, h2), (g1, g2) = self.predicted(x, w0, delta0, delta, v, with_delay_gradient=True)
+            H[0][2], H[1][2] = g1 * self.Ts * s1, g2 * self.Ts * s2  # x[2] = tau / Ts
+        else:
+            h1, h2 = self.predicted(x, w0, delta0, delta, v)
+        for j in range(2):  # forward differences in the stiffness ratios
+            step = 1e-5 * max(1.0, abs(x[j]))
+            xs = list(x)
+            xs[j] += step
+            p1, p2 = self.predicted(xs, w0, delta0, delta, v)
+            H[0][j], H[1][j] = (p1 - h1) * s1 / step, (p2 - h2) * s2 / step
+        # the EKF update in plain floats (a 3 x 3 covariance: NumPy's per-call cost would dominate)
+        P = [[p / t.forgetting for p in row] for row in self._P]
+        PHt = [[sum(P[i][k] * H[r][k] for k in range(n)) for r in range(2)] for i in range(n)]  # n x 2
+        S00 = sum(H[0][k] * PHt[k][0] for k in range(n)) + t.noise_std ** 2
+        S01 = sum(H[0][k] * PHt[k][1] for k in range(n))
+        S11 = sum(H[1][k] * PHt[k][1] for k in range(n)) + t.noise_std ** 2
+        det = S00 * S11 - S01 * S01
+        i00, i01, i11 = S11 / det, -S01 / det, S00 / det
+        K = [(r[0] * i00 + r[1] * i01, r[0] * i01 + r[1] * i11) for r in PHt]  # n x 2
+        e1, e2 = (ydot - h1) * s1, (psidot - h2) * s2
+        x = [x[i] + K[i][0] * e1 + K[i][1] * e2 for i in range(n)]
+        x[0], x[1] = min(max(x[0], t.low), t.high), min(max(x[1], t.low), t.high)
+        if n == 3:
+            x[2] = min(max(x[2], 0.0), t.delay_max / self.Ts)
+        self._x = x
+        # P - K H P = P - K (P H')': symmetric up to rounding, kept exactly symmetric
+        P = [[P[i][j] - K[i][0] * PHt[j][0] - K[i][1] * PHt[j][1] for j in range(n)] for i in range(n)]
+        self._P = [[0.5 * (P[i][j] + P[j][i]) for j in range(n)] for i in range(n)]
         self.updates += 1
         return True
 

@@ -30,7 +30,12 @@ GEOMETRY = ("lane_width", "lane_change_X_start", "lane_change_length", "obstacle
 
 
 def refusals(config) -> list[str]:
-    return ["polish = true (OSQP's generated code has no polishing)"] if config.polish else []
+    found = ["polish = true (OSQP's generated code has no polishing)"] if config.polish else []
+    if config.adaptation != "none":
+        found.append("adaptation = stiffness (the native FMU holds its models as tables per speed, computed at "
+                     "export; a model per estimated stiffness needs the Kalman DARE and the condensed prediction "
+                     "at run time: use the Python controller, or export with adaptation: none)")
+    return found
 
 
 def start_values(config) -> dict[str, Any]:

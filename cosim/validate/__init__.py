@@ -103,12 +103,14 @@ def _readable_parquet(path: Path) -> bool:
 
 
 def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | None = None,
-              resume: bool = False, progress: bool = False, limits: Limits | None = None) -> SuiteResult:
+              resume: bool = False, progress: bool = False, limits: Limits | None = None,
+              overrides: dict[str, dict[str, Any]] | None = None) -> SuiteResult:
     """Run a validation suite; see the module docstring. Raises ConfigError before any run, and
     OutputBusyError if another process writes into ``out``. ``limits``: timeouts that override
-    the suite's (``cosim validate --timeout``)."""
+    the suite's (``cosim validate --timeout``); ``overrides``: parameters set in every run
+    (``cosim validate --set``)."""
     started = time.perf_counter()
-    suite = load_suite(path)
+    suite = load_suite(path, overrides)
     if limits is not None:
         def override(own: Limits) -> Limits:
             return Limits(limits.run_timeout or own.run_timeout, limits.call_timeout or own.call_timeout,
@@ -158,14 +160,15 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
     def judge(task: RunTask, outcome: RunOutcome) -> None:
         """The verdicts of one run, as soon as its outcome is in (while the others still run)."""
         wall = float(outcome.metadata.get("wall_time_s", 0.0) or 0.0)
+        criteria = tuple(c for c in suite.criteria if c.applies_to(task.axes))
         if outcome.status == "ok":
             frame = outcome.frame()
-            results = [evaluate(c, frame) for c in suite.criteria]
-            verdicts_of[task.label] = verdicts_for(task.label, task.digest, suite.criteria, results, None, wall)
+            results = [evaluate(c, frame) for c in criteria]
+            verdicts_of[task.label] = verdicts_for(task.label, task.digest, criteria, results, None, wall)
             if any(v.status == "fail" for v in verdicts_of[task.label]):
                 frames[task.label] = frame
         else:
-            verdicts_of[task.label] = verdicts_for(task.label, task.digest, suite.criteria, None, outcome.error, wall)
+            verdicts_of[task.label] = verdicts_for(task.label, task.digest, criteria, None, outcome.error, wall)
 
     held: list[RunOutcome] = []  # outcomes that arrive before the whole suite is checked
     checked = [not isinstance(pool, LocalWorkers)]

@@ -25,8 +25,10 @@ Vocabulary (every aggregate reduces a signal over the evaluation window to one n
 ============================  ============================================================
 
 Each criterion may restrict its window with ``after`` / ``before`` [s] (in the suite file). The
-window holds the recorded rows with ``after <= time <= before``; aggregates over time use the
-sample spacing of the recording.
+window holds the recorded rows with ``after <= time <= before``; or with ``last`` [s], the rows of
+the run's final ``last`` seconds (``time >= t_end - last``, ``t_end`` the last recorded time: the
+same criterion for runs of different lengths). Aggregates over time use the sample spacing of
+the recording.
 """
 
 from __future__ import annotations
@@ -97,9 +99,16 @@ class Criterion:
     after: float | None = None
     before: float | None = None
     signals: tuple[str, ...] = field(default=())
+    last: float | None = None
+    only: tuple[tuple[str, tuple[str, ...]], ...] = ()  # (axis, labels): the runs it applies to
 
     def label(self) -> str:
         return self.name or self.text
+
+    def applies_to(self, axes: Sequence[tuple[str, str]]) -> bool:
+        """Whether a run with these ``(axis, label)`` values is judged by this criterion."""
+        values = dict(axes)
+        return all(values.get(axis) in labels for axis, labels in self.only)
 
 
 # -- vocabulary ------------------------------------------------------------------------------
@@ -277,7 +286,7 @@ def _signals_of(node) -> list[str]:
 
 
 def parse_criterion(text: str, name: str = "", after: float | None = None,
-                    before: float | None = None) -> Criterion:
+                    before: float | None = None, last: float | None = None) -> Criterion:
     """Parse ``text``; CriterionError naming what was expected and where."""
     aggregate, op, bound = _Parser(str(text)).criterion()
     signals = tuple(dict.fromkeys(_signals_of(aggregate.signal)))
@@ -285,7 +294,11 @@ def parse_criterion(text: str, name: str = "", after: float | None = None,
         raise CriterionError(f"'{text}' refers to no recorded signal: it would decide the same for every run")
     if after is not None and before is not None and before <= after:
         raise CriterionError(f"the window of '{text}' is empty: before = {before} <= after = {after}")
-    return Criterion(str(text), aggregate, op, bound, name, after, before, signals)
+    if last is not None and (after is not None or before is not None):
+        raise CriterionError(f"the window of '{text}' is given twice: 'last' or 'after'/'before', not both")
+    if last is not None and not (math.isfinite(last) and last > 0):
+        raise CriterionError(f"the window of '{text}' is empty: last = {last} s, expected a duration > 0")
+    return Criterion(str(text), aggregate, op, bound, name, after, before, signals, last)
 
 
 def resolve_signal(name: str, columns: Sequence[str]) -> str:
@@ -365,6 +378,8 @@ class Outcome:
         window = ""
         if c.after is not None or c.before is not None:
             window = f" for t in [{c.after if c.after is not None else '-inf'}, {c.before if c.before is not None else 'inf'}] s"
+        elif c.last is not None:
+            window = f" over the last {c.last:g} s"
         verdict = "holds" if self.passed else "violated"
         return f"{c.aggregate.function}(...) = {self.value:.6g}, required {c.op} {c.bound:g}{window}: {verdict}"
 
@@ -377,6 +392,8 @@ def evaluate(criterion: Criterion, frame) -> Outcome:
         mask &= t >= criterion.after - 1e-9
     if criterion.before is not None:
         mask &= t <= criterion.before + 1e-9
+    if criterion.last is not None and t.size:
+        mask &= t >= t[-1] - criterion.last - 1e-9
     columns = list(frame.columns)
     needed = {resolve_signal(n, columns) for n in criterion.signals}
     data = {c: frame[c].to_numpy(dtype=float)[mask] for c in needed}

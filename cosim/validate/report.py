@@ -97,8 +97,8 @@ def markdown_summary(suite_name: str, criteria: tuple[Criterion, ...], verdicts:
     runs = _by_run(verdicts)
     failed_runs = sum(any(v.status != "pass" for v in row.values()) for row in runs.values())
     lines = [f"# Validation suite `{suite_name}`", "",
-             f"**{'PASSED' if not (c['fail'] or c['error']) else 'FAILED'}**: {len(runs)} runs x {len(criteria)} "
-             f"criteria = {len(verdicts)} checks; {c['pass']} passed, {c['fail']} failed, {c['error']} errors; "
+             f"**{'PASSED' if not (c['fail'] or c['error']) else 'FAILED'}**: {len(runs)} runs, {len(criteria)} "
+             f"criteria: {len(verdicts)} checks; {c['pass']} passed, {c['fail']} failed, {c['error']} errors; "
              f"{failed_runs} runs with a problem. {runs_executed} runs executed, {runs_reused} reused "
              f"(--resume); {elapsed:.1f} s.", "", "## Criteria", ""]
     for criterion in criteria:
@@ -107,6 +107,10 @@ def markdown_summary(suite_name: str, criteria: tuple[Criterion, ...], verdicts:
             window.append(f"t >= {criterion.after:g} s")
         if criterion.before is not None:
             window.append(f"t <= {criterion.before:g} s")
+        if criterion.last is not None:
+            window.append(f"the last {criterion.last:g} s")
+        for axis, labels in criterion.only:
+            window.append(f"only {axis} = {' | '.join(labels)}")
         lines.append(f"- **{criterion.label()}**: `{criterion.text}`" + (f" ({', '.join(window)})" if window else ""))
     problems = [v for v in verdicts if v.status != "pass"]
     if problems:
@@ -135,6 +139,8 @@ def _plot_failed_run(frame, criteria: list[Criterion]) -> str:
                 ax.axvspan(frame["time"].iloc[0], c.after, color="0.9", zorder=0)
             if c.before is not None:
                 ax.axvspan(c.before, frame["time"].iloc[-1], color="0.9", zorder=0)
+            if c.last is not None:
+                ax.axvspan(frame["time"].iloc[0], frame["time"].iloc[-1] - c.last, color="0.9", zorder=0)
         ax.set_ylabel(signal)
         ax.grid(True, alpha=0.3)
     axes[0, 0].set_title("; ".join(f"{c.label()}: {c.text}" for c in criteria), fontsize="small", loc="left")

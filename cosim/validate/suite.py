@@ -48,7 +48,7 @@ import numpy as np
 from cosim.description.run import ConnectionSpec, Limits, RunSpec
 from cosim.documents.loader import LineDict, load_yaml, read_text_bounded
 from cosim.documents.reader import DocumentReader, join
-from cosim.errors import ConfigError, Problem
+from cosim.errors import ConfigError, Problem, did_you_mean
 from cosim.participants.fmu_archive import sha256_of
 from cosim.scenario.run_file import parse_run_text, read_limits
 from cosim.validate.criteria import Criterion, CriterionError, parse_criterion
@@ -303,18 +303,63 @@ def _criteria(reader: DocumentReader, top: LineDict) -> list[Criterion]:
         if isinstance(item, str):
             item = LineDict({"expr": item})
             item.line, item.key_lines = line, {}
-        item = reader.mapping(item, path, line, required=("expr",), optional=("name", "after", "before"))
+        item = reader.mapping(item, path, line, required=("expr",), optional=("name", "after", "before", "last", "only"))
         if item is None or "expr" not in item:
             continue
         try:
-            result.append(parse_criterion(str(item["expr"]), str(item.get("name", "") or ""),
-                                          reader.number(item, "after", path), reader.number(item, "before", path)))
+            criterion = parse_criterion(str(item["expr"]), str(item.get("name", "") or ""),
+                                        reader.number(item, "after", path), reader.number(item, "before", path),
+                                        reader.number(item, "last", path))
         except CriterionError as exc:
             reader.add(join(path, "expr"), item.line_of("expr"), str(exc))
+            continue
+        if "only" in item:
+            criterion = replace(criterion, only=_only(reader, item, join(path, "only")))
+        result.append(criterion)
     names = [c.label() for c in result]
     for duplicate in sorted({n for n in names if names.count(n) > 1}):
         reader.add("criteria", top.line_of("criteria"), f"two criteria are named '{duplicate}'")
     return result
+
+
+def _only(reader: DocumentReader, item: LineDict, path: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    node = item["only"]
+    if not isinstance(node, dict):
+        reader.add(path, item.line_of("only"), "expected a mapping of axis names to the labels the criterion applies to")
+        return ()
+    only = []
+    for axis, labels in node.items():
+        labels = labels if isinstance(labels, list) else [labels]
+        if not labels or not all(isinstance(x, (str, int, float)) and not isinstance(x, bool) for x in labels):
+            reader.add(join(path, str(axis)), node.line_of(axis) if hasattr(node, "line_of") else item.line_of("only"),
+                       "expected a variant label or a list of labels")
+            continue
+        only.append((str(axis), tuple(str(x) for x in labels)))
+    if not only:
+        reader.add(path, item.line_of("only"), "expected a mapping of axis names to the labels the criterion applies to")
+    return tuple(only)
+
+
+def _check_only(reader: DocumentReader, top: LineDict, criteria: list[Criterion],
+                blocks: list[list[tuple[str, list[Variant]]]]) -> None:
+    """Every ``only`` names an axis of the matrix and labels of that axis (a typo would silently
+    leave the criterion without a run)."""
+    labels: dict[str, set[str]] = {}
+    for axes in blocks:
+        for name, variants in axes:
+            labels.setdefault(name, set()).update(v.label for v in variants)
+    for i, criterion in enumerate(criteria):
+        for axis, wanted in criterion.only:
+            where = join(join("criteria", criterion.label()), "only")
+            if axis not in labels:
+                reader.add(where, top.line_of("criteria"),
+                           f"no axis '{axis}' in the matrix{did_you_mean(axis, labels)}; axes: {', '.join(labels)}")
+                continue
+            for label in wanted:
+                if label not in labels[axis]:
+                    reader.add(where, top.line_of("criteria"), f"axis '{axis}' has no variant '{label}'"
+                                                               f"{did_you_mean(label, labels[axis])}; variants: "
+                                                               f"{', '.join(sorted(labels[axis]))}")
 
 
 def _matrix(reader: DocumentReader, top: LineDict, base: Path) -> list[list[tuple[str, list[Variant]]]]:
@@ -333,8 +378,11 @@ def _matrix(reader: DocumentReader, top: LineDict, base: Path) -> list[list[tupl
     return result
 
 
-def load_suite(path: Path | str) -> Suite:
-    """Read a suite file and expand its matrix into runs; ConfigError listing every problem."""
+def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = None) -> Suite:
+    """Read a suite file and expand its matrix into runs; ConfigError listing every problem.
+
+    ``overrides`` (``cosim validate --set``: participant -> parameter -> value) apply to every
+    run, after its variants' (so the command line wins); they are part of each run's hash."""
     path = Path(path)
     data = load_yaml(path)
     reader = DocumentReader(str(path))
@@ -350,6 +398,7 @@ def load_suite(path: Path | str) -> Suite:
     criteria = _criteria(reader, top)
     limits = read_limits(reader, top)
     blocks = _matrix(reader, top, base_dir)
+    _check_only(reader, top, criteria, blocks)
     reader.raise_if_problems()
     size = sum(math.prod(len(variants) for _, variants in axes) for axes in blocks)
     if size > MAX_RUNS_CONFIRMED or (size > MAX_RUNS and not limits.confirm_large):
@@ -362,6 +411,8 @@ def load_suite(path: Path | str) -> Suite:
     for axes in blocks:
         for combination in itertools.product(*[[(name, v) for v in variants] for name, variants in axes]):
             variant = _combine(list(combination))
+            for participant, values in (overrides or {}).items():
+                variant.overrides.setdefault(participant, {}).update(values)
             run_file = variant.run_file or str(base_path)
             if run_file not in texts:
                 texts[run_file] = read_text_bounded(Path(run_file))
@@ -450,6 +501,8 @@ def check_task(suite: Suite, task: RunTask) -> list[Problem]:
     columns = ["time", *system.recorded]
     stop = system.spec.time.stop
     for criterion in suite.criteria:
+        if not criterion.applies_to(task.axes):
+            continue
         try:
             check_signals(criterion, columns)
         except CriterionError as exc:
@@ -457,4 +510,8 @@ def check_task(suite: Suite, task: RunTask) -> list[Problem]:
         if criterion.after is not None and stop is not None and criterion.after > stop:
             problems.append(Problem(suite_file, None, f"{where}: criterion '{criterion.label()}'",
                                     f"after = {criterion.after} s is past the run's stop time {stop} s"))
+        start = system.spec.time.start
+        if criterion.last is not None and stop is not None and criterion.last > stop - (start or 0.0):
+            problems.append(Problem(suite_file, None, f"{where}: criterion '{criterion.label()}'",
+                                    f"last = {criterion.last} s is longer than the run ({stop - (start or 0.0):g} s)"))
     return problems

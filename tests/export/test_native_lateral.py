@@ -164,6 +164,13 @@ def test_the_cli_exports_the_lateral_mpc_natively(tmp_path):
     assert main(["export-controller", "lateral_mpc", str(tmp_path / "x.fmu"), "--set", "polish=true"]) == 1
 
 
+def test_the_adaptive_mpc_is_refused_with_the_reason(tmp_path, capsys):
+    assert main(["export-controller", "lateral_mpc", str(tmp_path / "x.fmu"), "--set", "adaptation=stiffness"]) == 1
+    err = capsys.readouterr().err
+    assert "cannot do adaptation = stiffness" in err and "export with adaptation: none" in err
+    assert not (tmp_path / "x.fmu").exists()
+
+
 _SSP_RUN = """import sys
 sys.modules['cosim'] = None
 sys.modules['controllers'] = None

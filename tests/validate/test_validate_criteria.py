@@ -54,6 +54,18 @@ def test_window_after_and_before():
     assert value("settling_time(mpc.v_ref, target=20, band=0.1) < 1", after=4.0) == 0.0
 
 
+def test_window_last_is_the_final_seconds_of_the_run():
+    assert value("max(mpc.u) < 2", last=3.0) == pytest.approx(np.max(np.sin(T[T >= 7.0 - 1e-9])))
+    short = FRAME[FRAME["time"] <= 4.0]  # a run that ended early: its own last 3 s
+    assert evaluate(parse_criterion("min(mpc.u) < 2", last=3.0), short).value == pytest.approx(
+        np.min(np.sin(T[(T >= 1.0 - 1e-9) & (T <= 4.0)])))
+    assert "over the last 3 s" in evaluate(parse_criterion("max(mpc.u) < 2", last=3.0), FRAME).message()
+    with pytest.raises(CriterionError, match="given twice"):
+        parse_criterion("max(mpc.u) < 2", after=1.0, last=3.0)
+    with pytest.raises(CriterionError, match="last = 0"):
+        parse_criterion("max(mpc.u) < 2", last=0.0)
+
+
 def test_comparisons_decide_the_verdict():
     assert evaluate(parse_criterion("final(mpc.v_ref) <= 20"), FRAME).passed
     assert not evaluate(parse_criterion("final(mpc.v_ref) < 20"), FRAME).passed

@@ -41,18 +41,7 @@ def test_longitudinal_suite_passes_on_every_plant(built_fmus, tmp_path):
     assert "**PASSED**" in (tmp_path / "summary.md").read_text()
 
 
-def test_lateral_suite_passes_wherever_the_tyres_are_at_least_as_stiff_as_the_model(built_fmus, tmp_path):
-    """The lateral MPC keeps the nominal cornering stiffness in its model. Every run whose plant
-    is at least that stiff must pass every criterion; softer tyres at high speed are where the
-    suite is expected to find failures (docs/validation.md lists them)."""
-    from cosim.validate import run_suite
-
-    result = run_suite(SCENARIOS / "validate_lateral.yaml", tmp_path, workers=2)
-    by_run: dict[str, set[str]] = {}
-    for v in result.verdicts:
-        by_run.setdefault(v.run, set()).add(v.status)
-    stiff = [run for run in by_run if float(run.rsplit("stiffness=", 1)[1]) >= 1.0]
-    assert len(stiff) == 30
-    assert all(by_run[run] == {"pass"} for run in stiff), {r: by_run[r] for r in stiff if by_run[r] != {"pass"}}
-    slow = [run for run in by_run if run.split("speed=")[1].split(",")[0] in ("5", "10", "15")]
-    assert all(by_run[run] == {"pass"} for run in slow)
+def test_lateral_suite_passes_on_every_plant_with_the_adaptive_mpc(built_fmus, tmp_path):
+    """The adaptive lateral MPC passes all 50 runs (the fixed-model one fails 5: docs/validation.md)."""
+    assert main(["validate", str(SCENARIOS / "validate_lateral.yaml"), "--out", str(tmp_path), "-q"]) == 0
+    assert "**PASSED**" in (tmp_path / "summary.md").read_text()

@@ -127,6 +127,42 @@ def test_one_deliberately_failing_criterion_exits_1_with_exactly_that_failure(bu
     assert main(["validate", str(suite_file(tmp_path, MATRIX, CRITERIA)), "--out", str(tmp_path / "ok"), "-q"]) == 0
 
 
+def test_only_restricts_a_criterion_to_some_runs_and_set_applies_to_every_run(built_fmus, tmp_path):
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    criteria = CRITERIA + ('- {name: firm_only, expr: "max(abs(ctrl.u)) < 0.0", only: {gain: firm, mass: [1200, 1800]}}\n'
+                           '- {name: late, expr: "max(abs(plant.v - road.v_ref)) < 0.5", last: 5.0}\n')
+    result = run_suite(suite_file(tmp_path, MATRIX, criteria), tmp_path / "out", workers=0)
+    judged = {(v.run, v.criterion) for v in result.verdicts}
+    assert len(result.verdicts) == 4 * 3 + 2  # firm_only: the two firm runs only
+    assert ("gain=soft,mass=1200", "firm_only") not in judged and ("gain=firm,mass=1200", "firm_only") in judged
+    assert {v.run for v in result.verdicts if v.status == "fail"} == {"gain=firm,mass=1200", "gain=firm,mass=1800"}
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "only gain = firm" in summary and "the last 5 s" in summary
+    # --set: every run, after the variants (the command line wins), part of the run's hash
+    path = suite_file(tmp_path, MATRIX, CRITERIA)
+    plain = load_suite(path)
+    forced = load_suite(path, {"ctrl": {"kp": 0.9}})
+    assert all(r.overrides["ctrl"]["kp"] == 0.9 for r in forced.runs)
+    assert {r.digest for r in plain.runs}.isdisjoint(r.digest for r in forced.runs)
+    out = tmp_path / "forced"
+    assert main(["validate", str(path), "--out", str(out), "-q", "--set", "ctrl.kp=0.9"]) == 0
+    assert all(json.loads(p.read_text())["overrides"]["ctrl"]["kp"] == 0.9 for p in out.glob("runs/*/run.json"))
+
+
+def test_only_and_last_are_checked_against_the_matrix_and_the_run(built_fmus, tmp_path):
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    bad = CRITERIA + ('- {name: a, expr: "max(ctrl.u) < 9", only: {gains: firm}}\n'
+                      '- {name: b, expr: "max(ctrl.u) < 9", only: {gain: frim}}\n')
+    with pytest.raises(ConfigError) as info:
+        run_suite(suite_file(tmp_path, MATRIX, bad), tmp_path / "out", workers=0)
+    found = "\n".join(str(p) for p in info.value.problems)
+    assert "no axis 'gains' in the matrix (did you mean 'gain'?)" in found
+    assert "axis 'gain' has no variant 'frim' (did you mean 'firm'?)" in found
+    too_long = CRITERIA + '- {name: c, expr: "max(ctrl.u) < 9", last: 30.0}\n'
+    with pytest.raises(ConfigError, match=r"criterion 'c'.*last = 30.0 s is longer than the run \(20 s\)"):
+        run_suite(suite_file(tmp_path, MATRIX, too_long), tmp_path / "out", workers=0)
+
+
 def test_local_and_dask_local_cluster_give_identical_verdicts_and_results(built_fmus, tmp_path):
     require_module("dask.distributed", "runs suites on a Dask LocalCluster")
     base_run(tmp_path, built_fmus["VehicleLongitudinal"])

@@ -46,11 +46,13 @@ def test_signals_and_one_step():
         ("delta", "rad")]
     names = [s.name for s in mpc.outputs]
     assert names == ["delta_cmd", "ddelta", "y_ref", "psi_ref", "clearance", "clearance_min", "slack", "J",
-                     "solve_time", "iterations", "status", "fallback", "d_delta", "d_psi", "vx_model"]
+                     "solve_time", "iterations", "status", "fallback", "d_delta", "d_psi", "vx_model",
+                     "Cf_model", "Cr_model", "Cf_est", "Cr_est", "stiffness_trusted"]
     out = mpc.step(0.0, INPUTS)
     assert list(out) == names and all(isinstance(v, float) and math.isfinite(v) for v in out.values())
     assert out["status"] == 1.0 and out["fallback"] == 0.0 and out["vx_model"] == 10.0
     assert out["clearance"] == 1.0e6
+    assert (out["Cf_model"], out["Cr_model"], out["stiffness_trusted"]) == (19000.0, 33000.0, 0.0)
 
 
 def test_paper_preset_is_fixed_and_custom_weights_are_free():

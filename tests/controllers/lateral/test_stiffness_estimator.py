@@ -15,19 +15,21 @@ from controllers.lateral.stiffness_estimator import EstimatorTuning, StiffnessEs
 TS = 0.1  # the lateral MPC's sample period [s]
 
 
-def _drive(fmu, car: str, vx: float, Cf: float, Cr: float, steering, seconds: float):
+def _drive(fmu, car: str, vx: float, Cf: float, Cr: float, steering, seconds: float, delay_steps: int = 0,
+           tuning: EstimatorTuning | None = None):
     """Step the FMU in 10 ms steps with the steering held over each 0.1 s sample (as the MPC
-    applies it); the estimator sees the FMU's ydot and psidot at every sample."""
+    applies it), reaching the wheels ``delay_steps`` x 10 ms late; the estimator sees the FMU's
+    ydot and psidot at every sample and the commanded steering."""
     p = PARAMETER_SETS[car]
-    estimator = StiffnessEstimator(p.m, p.Iz, p.lf, p.lr, p.Cf, p.Cr, TS)
+    estimator = StiffnessEstimator(p.m, p.Iz, p.lf, p.lr, p.Cf, p.Cr, TS, tuning)
     with Plant(fmu) as plant:
         plant.initialize(m=p.m, Iz=p.Iz, lf=p.lf, lr=p.lr, Cf=Cf, Cr=Cr, vx=vx)
         t, delta = 0.0, 0.0
         estimator.update(*plant.get("ydot", "psidot"), delta, vx)
         for k in range(int(round(seconds / TS))):
-            delta = steering(k * TS)
-            plant.set(delta=delta)
-            for _ in range(10):
+            previous, delta = delta, steering(k * TS)
+            for j in range(10):
+                plant.set(delta=previous if j < delay_steps else delta)
                 plant.do_step(t, 0.01)
                 t = round(t + 0.01, 9)
             estimator.update(*plant.get("ydot", "psidot"), delta, vx)
@@ -50,13 +52,30 @@ def test_converges_to_the_true_stiffness_within_5_percent(built_fmus, car, vx, f
     assert estimator.trusted and estimator.updates >= 50
 
 
+@pytest.mark.parametrize("car,vx", [("passenger_car", 10.0), ("small_car", 3.0)])
+def test_an_actuator_delay_is_estimated_and_does_not_bias_the_stiffness(built_fmus, car, vx):
+    """The steering reaches the wheels 20 ms after the command: the estimator finds the delay and
+    the stiffness; with delay_max = 0 (no delay in its model) the same data bias the stiffness."""
+    p = PARAMETER_SETS[car]
+    amplitude = 0.02 if car == "passenger_car" else 0.05
+    drive = (built_fmus["BicycleLateral"], car, vx, 1.3 * p.Cf, 0.7 * p.Cr, _weave(amplitude, 2.0), 10.0)
+    estimator = _drive(*drive, delay_steps=2)
+    Cf, Cr = estimator.stiffness
+    assert Cf == pytest.approx(1.3 * p.Cf, rel=0.05) and Cr == pytest.approx(0.7 * p.Cr, rel=0.05)
+    assert estimator.delay == pytest.approx(0.02, abs=0.004)
+    blind = _drive(*drive, delay_steps=2, tuning=EstimatorTuning(delay_max=0.0)).stiffness
+    assert max(abs(blind[0] / (1.3 * p.Cf) - 1), abs(blind[1] / (0.7 * p.Cr) - 1)) > 0.05
+
+
 def test_stays_put_without_excitation(built_fmus):
     p = PARAMETER_SETS["passenger_car"]
     estimator = _drive(built_fmus["BicycleLateral"], "passenger_car", 15.0, 1.3 * p.Cf, 0.7 * p.Cr,
                        lambda t: 0.0, 30.0)  # straight driving: no slip, nothing to learn from
     assert estimator.updates == 0 and not estimator.trusted
     assert estimator.stiffness == (p.Cf, p.Cr)
-    assert np.allclose(estimator.P, np.eye(2) * EstimatorTuning().initial_std ** 2)  # no covariance wind-up
+    t = EstimatorTuning()
+    assert np.array_equal(estimator.P, np.diag([t.initial_std ** 2] * 2 + [(t.delay_initial_std / TS) ** 2]))
+    assert estimator.delay == 0.0  # no covariance wind-up, no drift of the delay either
 
 
 def test_bounds_hold_on_nonsense_data():
