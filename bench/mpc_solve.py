@@ -35,10 +35,17 @@ and the small car's lane change at 3 m/s, for prediction horizons ``N`` with ``N
 - ``alpha-1.6``: the same with OSQP's default over-relaxation;
 - ``relinearise``: no speed rounding (``vx_resolution: 0``) and the speed input grows by 1e-6 m/s
   every step, so every step is a new operating point: it re-discretises (ZOH), solves the Kalman
-  DARE, rebuilds the prediction and updates ``P`` and ``A`` in OSQP (which refactorises).
+  DARE, rebuilds the prediction and updates ``P`` and ``A`` in OSQP (which refactorises);
+- ``mismatch``: the fixed-model controller as shipped on a plant whose front tyres are 30 % stiffer
+  and rear tyres 30 % softer than its model;
+- ``adaptive``: the adaptive controller (``adaptation: stiffness``) on that plant: per step the
+  stiffness EKF, and whenever the quantised estimate moves, a new model (ZOH, DARE, prediction,
+  ``P`` and ``A`` in OSQP). ``x fixed`` is its mean step time over ``mismatch``'s (the goal of
+  issue 16: at most 1.5); the mean, not the median, carries the rebuilds.
 
 Times: wall time of ``controller.step`` (``time.perf_counter``) and OSQP's ``info.solve_time``, in
-microseconds, median and 99th percentile over the run (the best of ``--repeat`` runs by median);
+microseconds, median and 99th percentile over the run (the best of ``--repeat`` runs by median;
+``mean``: the best mean; the runs of all variants interleaved);
 the first step (the model built at the new speed) is excluded and reported as ``first``.
 
 Usage::
@@ -50,6 +57,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import platform
 import time
@@ -315,7 +323,8 @@ LATERAL_SCENARIOS = {
                     10.0, 10.0),
     "lanechange-3": ({"parameter_set": "small_car"}, 3.0, 8.0),
 }
-LATERAL_VARIANTS = ("osqp", "alpha-1.6", "relinearise")
+LATERAL_VARIANTS = ("osqp", "alpha-1.6", "relinearise", "mismatch", "adaptive")
+MISMATCH = (1.3, 0.7)  # the plant's front / rear stiffness over the controller's model
 
 
 def _bicycle_rk4(state: list[float], delta: float, p, vx: float, h: float, n: int) -> list[float]:
@@ -348,8 +357,12 @@ def lateral_closed_loop(N: int, variant: str, scenario: str):
         params["alpha"] = 1.6
     elif variant == "relinearise":
         params["vx_resolution"] = 0.0
+    elif variant == "adaptive":
+        params["adaptation"] = "stiffness"
     mpc = controllers.create("lateral_mpc", params)
     p, Ts = mpc.config.vehicle, mpc.sample_period
+    if variant in ("mismatch", "adaptive"):
+        p = dataclasses.replace(p, Cf=p.Cf * MISMATCH[0], Cr=p.Cr * MISMATCH[1])
     state = [0.0] * 6
     wall, solve, iters, Ys = [], [], [], []
     for k in range(round(duration / Ts)):
@@ -369,23 +382,27 @@ def lateral_closed_loop(N: int, variant: str, scenario: str):
 def lateral_main(args) -> None:
     print(f"lateral MPC: python {platform.python_version()}, osqp {osqp.__version__}, {platform.machine()}, "
           f"best of {args.repeat} runs by median, times in microseconds per controller step")
-    header = (f"{'scenario':<13} {'N':>3} {'Nc':>3} {'variant':<12} {'median':>7} {'p99':>7} {'first':>7} "
-              f"{'osqp med':>8} {'osqp p99':>8} {'iter med':>8} {'iter max':>8} {'max |dY|':>9}")
+    header = (f"{'scenario':<13} {'N':>3} {'Nc':>3} {'variant':<12} {'median':>7} {'mean':>7} {'p99':>7} "
+              f"{'first':>7} {'osqp med':>8} {'osqp p99':>8} {'iter med':>8} {'iter max':>8} {'max |dY|':>9} "
+              f"{'x fixed':>7}")
     # max |dY|: largest lateral-position difference to the "osqp" run [m] (same loop, other solver path)
     print(header)
     print("-" * len(header))
     for scenario in LATERAL_SCENARIOS:
         for N in args.N:
-            runs = {}
-            for name in LATERAL_VARIANTS:
-                results = [lateral_closed_loop(N, name, scenario) for _ in range(args.repeat)]
-                runs[name] = min(results, key=lambda r: np.median(r[0][1:]))
+            results: dict[str, list] = {name: [] for name in LATERAL_VARIANTS}
+            for _ in range(args.repeat):  # interleaved: a slow spell of the machine hits every variant
+                for name in LATERAL_VARIANTS:
+                    results[name].append(lateral_closed_loop(N, name, scenario))
+            runs = {name: min(r, key=lambda run: np.median(run[0][1:])) for name, r in results.items()}
+            means = {name: min(np.mean(run[0][1:]) for run in r) for name, r in results.items()}
             for name, (wall, solve, iters, Ys) in runs.items():
                 deviation = np.max(np.abs(Ys - runs["osqp"][3]))
+                ratio = f"{means['adaptive'] / means['mismatch']:7.2f}" if name == "adaptive" else f"{'':>7}"
                 print(f"{scenario:<13} {N:>3} {max(N // 2, 1):>3} {name:<12} {np.median(wall[1:]) * 1e6:7.0f} "
-                      f"{np.percentile(wall[1:], 99) * 1e6:7.0f} {wall[0] * 1e6:7.0f} "
+                      f"{means[name] * 1e6:7.0f} {np.percentile(wall[1:], 99) * 1e6:7.0f} {wall[0] * 1e6:7.0f} "
                       f"{np.median(solve[1:]) * 1e6:8.1f} {np.percentile(solve[1:], 99) * 1e6:8.1f} "
-                      f"{np.median(iters[1:]):8.0f} {iters.max():8.0f} {deviation:9.1e}")
+                      f"{np.median(iters[1:]):8.0f} {iters.max():8.0f} {deviation:9.1e} {ratio}")
 
 
 def main(argv=None) -> None:

@@ -21,7 +21,8 @@ because a slower response to the command looks like a softer tyre. ``delay_max =
 
 The state of the filter is ``x = (Cf / Cf_nom, Cr / Cr_nom, tau / Ts)`` (a random walk: the
 forgetting factor ``forgetting`` inflates its covariance by ``1/forgetting`` per update); the
-measurement Jacobian is taken by forward differences. The residuals are scaled to acceleration
+measurement Jacobian is taken by forward differences (in the stiffness, reused while the
+estimate and the speed move by less than 1 %) and in closed form in ``tau``. The residuals are scaled to acceleration
 over a sample (``(e_v, vx e_r) / (g Ts)``, variance ``noise_std^2``). Further:
 
 * **excitation monitoring**: a sample updates the estimate only when the interval carries
@@ -107,6 +108,7 @@ class StiffnessEstimator:
         self._P = [[variances[i] if i == j else 0.0 for j in range(self._n)] for i in range(self._n)]
         self.updates = 0
         self._last: tuple[float, float, float, float] | None = None
+        self._derivatives = None  # (the point, [dM/dx_f, dM/dx_r]): see _stiffness_derivatives
 
     @property
     def x(self) -> np.ndarray:
@@ -151,24 +153,44 @@ class StiffnessEstimator:
         return (-(cf + cr) / (m * vx), -vx - (cf * lf - cr * lr) / (m * vx),
                 -(cf * lf - cr * lr) / (Iz * vx), -(cf * lf * lf + cr * lr * lr) / (Iz * vx), cf / m, cf * lf / Iz)
 
-    def predicted(self, x, w: tuple[float, float], delta0: float, delta1: float, vx: float, *,
-                  with_delay_gradient: bool = False):
-        """``w_k`` predicted from ``w_{k-1}`` over one sample with the parameters ``x`` (the
-        steering ``delta0`` for the delay, then ``delta1``); with ``with_delay_gradient`` also
-        ``dw_k / dtau = E(Ts - tau) B (delta0 - delta1)`` (module docstring; ``E(Ts - tau) E(tau)``
-        does not depend on ``tau``)."""
+    def transition(self, x, vx: float):
+        """The one-sample map ``w_k = M (ydot, psidot, delta0, delta1)_{k-1}`` with the parameters
+        ``x``: ``M = [E(Ts - tau) E(tau) | E(Ts - tau) g(tau) | g(Ts - tau)]`` (2 x 4, row by row), and
+        ``E(Ts - tau) B`` (whose product with ``delta0 - delta1`` is ``dw_k / dtau``: ``E(Ts - tau)
+        E(tau)`` does not depend on ``tau``)."""
         a11, a12, a21, a22, b1, b2 = self._matrices(x[0], x[1], vx)
-        v1, v2 = w
         tau = x[2] * self.Ts if len(x) > 2 else 0.0
-        if tau > 0.0:
-            (d11, d12, d21, d22), (g1, g2) = zoh_2x2(a11, a12, a21, a22, b1, b2, tau)
-            v1, v2 = d11 * v1 + d12 * v2 + g1 * delta0, d21 * v1 + d22 * v2 + g2 * delta0
         (d11, d12, d21, d22), (g1, g2) = zoh_2x2(a11, a12, a21, a22, b1, b2, self.Ts - tau)
-        w_k = (d11 * v1 + d12 * v2 + g1 * delta1, d21 * v1 + d22 * v2 + g2 * delta1)
-        if not with_delay_gradient:
-            return w_k
-        du = delta0 - delta1
-        return w_k, ((d11 * b1 + d12 * b2) * du, (d21 * b1 + d22 * b2) * du)
+        EB = (d11 * b1 + d12 * b2, d21 * b1 + d22 * b2)
+        if tau <= 0.0:
+            return (d11, d12, 0.0, g1, d21, d22, 0.0, g2), EB
+        (e11, e12, e21, e22), (h1, h2) = zoh_2x2(a11, a12, a21, a22, b1, b2, tau)
+        return (d11 * e11 + d12 * e21, d11 * e12 + d12 * e22, d11 * h1 + d12 * h2, g1,
+                d21 * e11 + d22 * e21, d21 * e12 + d22 * e22, d21 * h1 + d22 * h2, g2), EB
+
+    def predicted(self, x, w: tuple[float, float], delta0: float, delta1: float, vx: float) -> tuple[float, float]:
+        """``w_k`` predicted from ``w_{k-1}`` over one sample with the parameters ``x`` (the
+        steering ``delta0`` for the delay, then ``delta1``)."""
+        M, _ = self.transition(x, vx)
+        return _apply(M, (w[0], w[1], delta0, delta1))
+
+    def _stiffness_derivatives(self, x, vx: float):
+        """``dM / dx_f`` and ``dM / dx_r`` by forward differences, reused while ``x`` and ``vx`` stay
+        within 1 % of the point they were taken at (the Jacobian of an EKF need not be exact: the
+        residual always comes from the exact map)."""
+        c = self._derivatives
+        if c is not None and all(abs(a - b) <= 0.01 * max(abs(b), 0.1) for a, b in zip((*x, vx), c[0])):
+            return c[1]
+        M, _ = self.transition(x, vx)
+        result = []
+        for j in range(2):
+            step = 1e-5 * max(1.0, abs(x[j]))
+            xs = list(x)
+            xs[j] += step
+            Ms, _ = self.transition(xs, vx)
+            result.append(tuple((a - b) / step for a, b in zip(Ms, M)))
+        self._derivatives = ((*x, vx), result)
+        return result
 
     def update(self, ydot: float, psidot: float, delta: float, vx: float) -> bool:
         """Take the sample at ``t_k`` (``delta``: the steering commanded at ``t_{k-1}``);
@@ -184,21 +206,18 @@ class StiffnessEstimator:
         if excited < t.min_slip or max(map(abs, slips)) > t.max_slip:
             return False
         v = 0.5 * (vx0 + vx)
-        w0 = (ydot0, psidot0)
+        z = (ydot0, psidot0, delta0, delta)
         s1, s2 = 1.0 / (G * self.Ts), v / (G * self.Ts)  # residuals as acceleration over g
         x, n = self._x, self._n
+        M, EB = self.transition(x, v)
+        h1, h2 = _apply(M, z)
         H = [[0.0] * n, [0.0] * n]  # d(scaled residual) / dx
-        if n == 3:
-            (h1, h2), (g1, g2) = self.predicted(x, w0, delta0, delta, v, with_delay_gradient=True)
-            H[0][2], H[1][2] = g1 * self.Ts * s1, g2 * self.Ts * s2  # x[2] = tau / Ts
-        else:
-            h1, h2 = self.predicted(x, w0, delta0, delta, v)
-        for j in range(2):  # forward differences in the stiffness ratios
-            step = 1e-5 * max(1.0, abs(x[j]))
-            xs = list(x)
-            xs[j] += step
-            p1, p2 = self.predicted(xs, w0, delta0, delta, v)
-            H[0][j], H[1][j] = (p1 - h1) * s1 / step, (p2 - h2) * s2 / step
+        for j, dM in enumerate(self._stiffness_derivatives(x, v)):
+            d1, d2 = _apply(dM, z)
+            H[0][j], H[1][j] = d1 * s1, d2 * s2
+        if n == 3:  # x[2] = tau / Ts
+            du = delta0 - delta
+            H[0][2], H[1][2] = EB[0] * du * self.Ts * s1, EB[1] * du * self.Ts * s2
         # the EKF update in plain floats (a 3 x 3 covariance: NumPy's per-call cost would dominate)
         P = [[p / t.forgetting for p in row] for row in self._P]
         PHt = [[sum(P[i][k] * H[r][k] for k in range(n)) for r in range(2)] for i in range(n)]  # n x 2
@@ -219,6 +238,12 @@ class StiffnessEstimator:
         self._P = [[0.5 * (P[i][j] + P[j][i]) for j in range(n)] for i in range(n)]
         self.updates += 1
         return True
+
+
+def _apply(M, z) -> tuple[float, float]:
+    """The 2 x 4 matrix ``M`` (row by row) times the 4-vector ``z``."""
+    return (M[0] * z[0] + M[1] * z[1] + M[2] * z[2] + M[3] * z[3],
+            M[4] * z[0] + M[5] * z[1] + M[6] * z[2] + M[7] * z[3])
 
 
 def _phi1(z: complex) -> complex:
