@@ -3,11 +3,12 @@
 With ``adaptation: stiffness`` the controller feeds every sample to a
 :class:`~controllers.lateral.stiffness_estimator.StiffnessEstimator` and, once the estimate is
 trusted, predicts with the estimated ``(Cf, Cr)`` instead of the nominal ones. The estimate is
-quantised to steps of ``resolution`` (relative to the nominal value: ratios ``1 + j resolution``)
-so that the model, its Kalman gain and the condensed prediction are rebuilt only when the estimate
-moves by a step (by ``0.75 resolution`` from the model's value: a hysteresis, so an estimate
-near the middle between two steps does not switch the model back and forth), exactly like the speed schedule (``vx_resolution``) rebuilds them when the speed
-moves; a model is then reused from the controller's cache.
+quantised to steps of ``resolution`` (relative to the nominal value: ratios ``1 + j resolution``),
+and the model, its Kalman gain and the condensed prediction are rebuilt only when the estimate
+moves more than ``1.5 resolution`` away from the model's value (a dead band: an estimate that
+still converges, or wanders by a step, does not rebuild the model every sample; each rebuild
+costs about 1.5-3 ms, 10-20 fixed steps), as the speed schedule (``vx_resolution``) rebuilds
+them when the speed moves; a model seen before is reused from the controller's cache.
 
 :attr:`StiffnessAdaptation.key` is that quantised ratio pair: ``(1.0, 1.0)`` (the nominal model)
 until the estimator is trusted, and with ``adaptation: none`` always.
@@ -21,7 +22,7 @@ from controllers.lateral.bicycle_model import BicycleParameters
 from controllers.lateral.stiffness_estimator import EstimatorTuning, StiffnessEstimator
 
 NOMINAL = (1.0, 1.0)
-HYSTERESIS = 0.75  # a new model when an estimate is this many steps from the model's: no chattering
+HYSTERESIS = 1.5  # steps of resolution: the dead band around the model's stiffness
 
 
 class StiffnessAdaptation:
