@@ -73,6 +73,7 @@ SET_DEFAULTS: dict[str, dict[str, float]] = {
 }
 
 
+MAX_STIFFNESS_MODELS = 16  # model caches kept per estimated stiffness (the operating points: 64)
 MAX_HORIZON = 1000  # prediction steps: the condensed QP's matrices are about 4N x 4N
 
 
@@ -427,6 +428,8 @@ class LateralMPC:
         if models is None:
             models = self._model_caches[stiffness] = DiscreteModelCache(
                 self._adaptation.vehicle(stiffness), c.sample_period, c.vx_resolution, c.vx_min)
+            if len(self._model_caches) > MAX_STIFFNESS_MODELS:  # the oldest estimate's, never the nominal
+                del self._model_caches[next(k for k in self._model_caches if k != NOMINAL)]
         model = models(speed)
         aug = augment(model.Ad, model.Bd, c.disturbance_model)
         gain = F = Fb = None
@@ -464,7 +467,10 @@ class LateralMPC:
                              f"X={X}, vx={vx}")
         if not vx > 0:
             raise ValueError(f"vx must be > 0 (the bicycle model has 1/vx terms), got {vx}")
-        u_held = self._held_steering(inputs)
+        # the measured angle is read only where it is used: by the adaptation, or by the Kalman
+        # filter from the second step on
+        needed = self._adaptation is not None or (c.estimator == "kalman" and self._z is not None)
+        u_held = self._held_steering(inputs) if needed else self._delta_prev
         stiffness = NOMINAL if self._adaptation is None else self._adaptation.update(ydot, psidot, u_held, vx)
         op = self._operating_point(vx if c.scheduling == "scheduled" else c.vx_lin, stiffness)
         z = self._estimate(op, Y, ydot, psi, psidot, u_held)

@@ -20,16 +20,19 @@ stiffness (by about -10 to -15 % behind the stepper actuator of the example run 
 because a slower response to the command looks like a softer tyre. ``delay_max = 0`` leaves it out.
 
 The state of the filter is ``x = (Cf / Cf_nom, Cr / Cr_nom, tau / Ts)`` (a random walk: the
-forgetting factor ``forgetting`` inflates its covariance by ``1/forgetting`` per update); the
+forgetting factor ``forgetting`` inflates its covariance by ``1/forgetting`` per update, each
+direction at most to its prior variance); the
 measurement Jacobian is taken by forward differences (in the stiffness, reused while the
 estimate and the speed move by less than 1 %) and in closed form in ``tau``. The residuals are scaled to acceleration
 over a sample (``(e_v, vx e_r) / (g Ts)``, variance ``noise_std^2``). Further:
 
 * **excitation monitoring**: a sample updates the estimate only when the interval carries
-  information, ``|alpha_f| + |alpha_r| >= min_slip`` [rad] at either end (the slip angles
-  ``alpha_f = delta - (ydot + lf psidot)/vx``, ``alpha_r = -(ydot - lr psidot)/vx``); without it
+  information, ``|alpha_f| + |alpha_r| >= min_slip`` [rad] at either end of the interval, with the
+  steering commanded at ``t_{k-1}`` (the slip angles ``alpha_f = delta - (ydot + lf psidot)/vx``,
+  ``alpha_r = -(ydot - lr psidot)/vx``); without it
   (straight driving) the estimate and its covariance stay as they are: no drift, no wind-up;
-  nor when a slip angle exceeds ``max_slip`` [rad] (at either end, with either steering): beyond
+  nor when a slip angle exceeds ``max_slip`` [rad] (at either end, with either command; at the
+  start also with the one before, which acts there during the delay): beyond
   it a real tyre is no longer linear, its force saturates, and a sample there would read as a
   softer tyre (measured on the Pacejka twin at 20 m/s: the estimate fell to the lower bound and
   the car spun);
@@ -105,6 +108,7 @@ class StiffnessEstimator:
         t = self.tuning
         self._x = [1.0, 1.0, 0.0][: self._n]
         variances = [t.initial_std ** 2, t.initial_std ** 2, (t.delay_initial_std / self.Ts) ** 2]
+        self._prior = variances[: self._n]
         self._P = [[variances[i] if i == j else 0.0 for j in range(self._n)] for i in range(self._n)]
         self.updates = 0
         self._last: tuple[float, float, float, float] | None = None
@@ -152,6 +156,18 @@ class StiffnessEstimator:
         m, Iz, lf, lr = self.m, self.Iz, self.lf, self.lr
         return (-(cf + cr) / (m * vx), -vx - (cf * lf - cr * lr) / (m * vx),
                 -(cf * lf - cr * lr) / (Iz * vx), -(cf * lf * lf + cr * lr * lr) / (Iz * vx), cf / m, cf * lf / Iz)
+
+    def _inflated(self) -> list[list[float]]:
+        """``P / forgetting``, each direction capped at its prior variance: a direction a run of
+        samples does not excite (the delay under constant steering) would otherwise grow without
+        bound and give the next sample that excites it an arbitrary gain. The cap scales row and
+        column ``i`` by the same factor (``D P D``), so ``P`` stays positive semi-definite."""
+        n, prior = self._n, self._prior
+        P = [[p / self.tuning.forgetting for p in row] for row in self._P]
+        d = [min(1.0, math.sqrt(prior[i] / P[i][i])) if P[i][i] > prior[i] else 1.0 for i in range(n)]
+        if d == [1.0] * n:
+            return P
+        return [[P[i][j] * d[i] * d[j] for j in range(n)] for i in range(n)]
 
     def transition(self, x, vx: float):
         """The one-sample map ``w_k = M (ydot, psidot, delta0, delta1)_{k-1}`` with the parameters
@@ -219,7 +235,7 @@ class StiffnessEstimator:
             du = delta0 - delta
             H[0][2], H[1][2] = EB[0] * du * self.Ts * s1, EB[1] * du * self.Ts * s2
         # the EKF update in plain floats (a 3 x 3 covariance: NumPy's per-call cost would dominate)
-        P = [[p / t.forgetting for p in row] for row in self._P]
+        P = self._inflated()
         PHt = [[sum(P[i][k] * H[r][k] for k in range(n)) for r in range(2)] for i in range(n)]  # n x 2
         S00 = sum(H[0][k] * PHt[k][0] for k in range(n)) + t.noise_std ** 2
         S01 = sum(H[0][k] * PHt[k][1] for k in range(n))

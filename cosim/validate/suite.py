@@ -350,16 +350,37 @@ def _check_only(reader: DocumentReader, top: LineDict, criteria: list[Criterion]
             labels.setdefault(name, set()).update(v.label for v in variants)
     for i, criterion in enumerate(criteria):
         for axis, wanted in criterion.only:
-            where = join(join("criteria", criterion.label()), "only")
+            where, line = join(join("criteria", i), "only"), _criterion_line(top, i)
             if axis not in labels:
-                reader.add(where, top.line_of("criteria"),
+                reader.add(where, line,
                            f"no axis '{axis}' in the matrix{did_you_mean(axis, labels)}; axes: {', '.join(labels)}")
                 continue
             for label in wanted:
                 if label not in labels[axis]:
-                    reader.add(where, top.line_of("criteria"), f"axis '{axis}' has no variant '{label}'"
+                    reader.add(where, line, f"axis '{axis}' has no variant '{label}'"
                                                                f"{did_you_mean(label, labels[axis])}; variants: "
                                                                f"{', '.join(sorted(labels[axis]))}")
+
+
+def _check_criteria_apply(reader: DocumentReader, top: LineDict, criteria: list[Criterion],
+                          runs: list[RunTask]) -> None:
+    """Every ``only`` criterion judges some run, and every run is judged by some criterion (a run
+    that nothing judges would pass the suite even when it crashed)."""
+    for i, criterion in enumerate(criteria):
+        if criterion.only and not any(criterion.applies_to(r.axes) for r in runs):
+            wanted = ", ".join(f"{axis} = {' | '.join(labels)}" for axis, labels in criterion.only)
+            reader.add(join(join("criteria", i), "only"), _criterion_line(top, i),
+                       f"no run of the matrix has {wanted}: criterion '{criterion.label()}' would judge nothing")
+    for run in runs:
+        if criteria and not any(c.applies_to(run.axes) for c in criteria):
+            reader.add("criteria", top.line_of("criteria"),
+                       f"no criterion applies to run '{run.label}' (every one is restricted by 'only'): "
+                       f"it would pass even if it failed")
+
+
+def _criterion_line(top: LineDict, index: int) -> int | None:
+    node = top.get("criteria")
+    return node.line_of(index) if hasattr(node, "line_of") else top.line_of("criteria")
 
 
 def _matrix(reader: DocumentReader, top: LineDict, base: Path) -> list[list[tuple[str, list[Variant]]]]:
@@ -382,7 +403,8 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
     """Read a suite file and expand its matrix into runs; ConfigError listing every problem.
 
     ``overrides`` (``cosim validate --set``: participant -> parameter -> value) apply to every
-    run, after its variants' (so the command line wins); they are part of each run's hash."""
+    run that has the participant, after its variants' (so the command line wins); they are part
+    of each run's hash. A participant no run has is an error."""
     path = Path(path)
     data = load_yaml(path)
     reader = DocumentReader(str(path))
@@ -408,17 +430,21 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
         reader.raise_if_problems()
     texts: dict[str, str] = {}
     runs: list[RunTask] = []
+    set_in_some_run: set[str] = set()
     for axes in blocks:
         for combination in itertools.product(*[[(name, v) for v in variants] for name, variants in axes]):
             variant = _combine(list(combination))
-            for participant, values in (overrides or {}).items():
-                variant.overrides.setdefault(participant, {}).update(values)
             run_file = variant.run_file or str(base_path)
             if run_file not in texts:
                 texts[run_file] = read_text_bounded(Path(run_file))
+            spec = parsed_run(texts[run_file], run_file)
+            present = {p.name for p in spec.participants}
+            for participant, values in (overrides or {}).items():  # to the runs that have the participant
+                if participant in present:
+                    variant.overrides.setdefault(participant, {}).update(values)
+                    set_in_some_run.add(participant)
             fields_ = dict(run_file=Path(run_file).name, run_text=texts[run_file], overrides=variant.overrides,
                            fmus={k: Path(v).name for k, v in variant.fmus.items()}, connects=variant.connects)
-            spec = parsed_run(texts[run_file], run_file)
             task = RunTask(variant.label or "base", tuple((n, v.label) for n, v in combination), run_file,
                            texts[run_file], variant.overrides, variant.fmus, variant.connects, "", limits)
             digest = _digest(fields_, apply_variant(spec, task)) if not spec.problems else "invalid"
@@ -426,6 +452,11 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
     if not runs:
         reader.add("matrix", top.line_of("matrix") if "matrix" in top else top.line,
                    "the matrix expands to no run: a suite must run something")
+    everyone = {p.name for file, text in texts.items() for p in parsed_run(text, file).participants}
+    for participant in sorted(set(overrides or {}) - set_in_some_run):
+        reader.add("--set", None, f"no run of the suite has a participant '{participant}'"
+                                  f"{did_you_mean(participant, everyone)}; participants: {', '.join(sorted(everyone))}")
+    _check_criteria_apply(reader, top, criteria, runs)
     labels = [r.label for r in runs]
     for duplicate in sorted({x for x in labels if labels.count(x) > 1}):
         reader.add("matrix", top.line_of("matrix"), f"two runs would be labelled '{duplicate}'")

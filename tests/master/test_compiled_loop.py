@@ -69,7 +69,7 @@ def test_every_example_run_file_is_compared():
     for path in SCENARIOS.glob("*.yaml"):
         if path not in RUN_FILES:
             assert "participants" not in yaml.safe_load(path.read_text()), path.name
-    assert len(RUN_FILES) == 7
+    assert len(RUN_FILES) == 8
 
 
 def _as_fmi3(path, folder):

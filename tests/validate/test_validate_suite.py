@@ -158,6 +158,16 @@ def test_only_and_last_are_checked_against_the_matrix_and_the_run(built_fmus, tm
     found = "\n".join(str(p) for p in info.value.problems)
     assert "no axis 'gains' in the matrix (did you mean 'gain'?)" in found
     assert "axis 'gain' has no variant 'frim' (did you mean 'firm'?)" in found
+    blocks = ("- {gain: [{label: soft, set: {ctrl.kp: 0.6}}], mass: {parameter: plant.m, values: [1200]}}\n"
+              "- {gain: [{label: firm, set: {ctrl.kp: 1.2}}], mass: {parameter: plant.m, values: [1800]}}\n")
+    nothing = CRITERIA + '- {name: d, expr: "max(ctrl.u) < 9", only: {gain: firm, mass: "1200"}}\n'
+    with pytest.raises(ConfigError, match=r"no run of the matrix has gain = firm, mass = 1200: criterion 'd'"):
+        load_suite(suite_file(tmp_path, blocks, nothing))
+    unjudged = '- {name: e, expr: "max(ctrl.u) < 9", only: {gain: firm}}\n'
+    with pytest.raises(ConfigError, match=r"no criterion applies to run 'gain=soft,mass=1200'"):
+        load_suite(suite_file(tmp_path, MATRIX, unjudged))
+    with pytest.raises(ConfigError, match=r"--set: no run of the suite has a participant 'ctrll' \(did you mean 'ctrl'\?\)"):
+        load_suite(suite_file(tmp_path, MATRIX, CRITERIA), {"ctrll": {"kp": 1.0}})
     too_long = CRITERIA + '- {name: c, expr: "max(ctrl.u) < 9", last: 30.0}\n'
     with pytest.raises(ConfigError, match=r"criterion 'c'.*last = 30.0 s is longer than the run \(20 s\)"):
         run_suite(suite_file(tmp_path, MATRIX, too_long), tmp_path / "out", workers=0)

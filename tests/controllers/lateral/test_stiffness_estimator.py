@@ -78,6 +78,20 @@ def test_stays_put_without_excitation(built_fmus):
     assert estimator.delay == 0.0  # no covariance wind-up, no drift of the delay either
 
 
+def test_no_covariance_wind_up_in_a_long_steady_turn(built_fmus):
+    """Constant steering excites the stiffness but not the delay (delta_{k-2} = delta_{k-1}): the
+    forgetting factor must not blow up the delay's variance over 300 s of it."""
+    p = PARAMETER_SETS["passenger_car"]
+    estimator = _drive(built_fmus["BicycleLateral"], "passenger_car", 15.0, 1.3 * p.Cf, 0.7 * p.Cr,
+                       lambda t: 0.02, 300.0)
+    t = EstimatorTuning()
+    assert estimator.updates > 2900
+    assert estimator.P[2, 2] <= (t.delay_initial_std / TS) ** 2 * (1 + 1e-12)
+    assert np.all(np.linalg.eigvalsh(estimator.P) >= -1e-15)  # still a covariance
+    Cf, Cr = estimator.stiffness  # a steady turn tells the understeer, not both stiffnesses: bounded
+    assert 0.5 * p.Cf <= Cf <= 2 * p.Cf and 0.5 * p.Cr <= Cr <= 2 * p.Cr
+
+
 def test_bounds_hold_on_nonsense_data():
     p = PARAMETER_SETS["passenger_car"]
     estimator = StiffnessEstimator(p.m, p.Iz, p.lf, p.lr, p.Cf, p.Cr, TS)
