@@ -274,17 +274,64 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     limits = Limits(args.timeout, args.call_timeout) if args.timeout or args.call_timeout else None
     result = run_suite(args.suite, args.out, workers=args.workers, dask=args.dask, resume=args.resume,
-                       progress=not args.quiet, limits=limits, overrides=_overrides(args.set))
+                       progress=not args.quiet, limits=limits, overrides=_overrides(args.set),
+                       save_baseline=args.save_baseline, baseline=args.baseline)
     c = counts(result.verdicts)
     if not args.quiet:
         print(f"{result.suite.name}: {len(result.suite.runs)} runs ({result.executed} executed, "
               f"{result.reused} reused), {c['pass']} passed, {c['fail']} failed, {c['error']} errors "
               f"in {result.elapsed:.1f} s -> {args.out}/ (junit.xml, summary.md, report.html)")
+    if args.save_baseline and not args.quiet:
+        print(f"baseline of the completed runs saved in {args.save_baseline}/")
     if not result.passed:
         first = next(v for v in result.verdicts if v.status != "pass")
         print(f"cosim validate: {c['fail']} criteria failed and {c['error']} errored; first: "
               f"{first.run}: {first.criterion}: {first.message}", file=sys.stderr)
         return 1
+    return 0
+
+
+def _cmd_diff(args: argparse.Namespace) -> int:
+    from cosim.errors import CosimError
+    from cosim.report.results import read_results
+    from cosim.validate.band import Tolerance
+    from cosim.validate.baseline import compare_frames
+    from cosim.validate.criteria import resolve_signal
+
+    try:
+        tolerance = Tolerance(args.rel, args.abs, args.time)
+    except ValueError as exc:
+        raise CosimError(str(exc)) from None
+    frames = []
+    for folder in (args.a, args.b):
+        try:
+            frames.append(read_results(folder))
+        except FileNotFoundError:
+            raise CosimError(f"{folder}: no results (results.csv or results.parquet) found") from None
+    a, b = frames
+    common = [c for c in a.columns if c in b.columns and c != "time" and a[c].dtype.kind in "fiub"]
+    try:
+        signals = [resolve_signal(s, list(a.columns)) for s in args.signals] if args.signals else common
+    except ValueError as exc:
+        raise CosimError(str(exc)) from None
+    if not signals:
+        raise CosimError(f"{args.a} and {args.b} have no numeric signal in common")
+    comparison = compare_frames(a, b, signals, tolerance)
+    if not args.quiet:
+        width = max(len(s.signal) for s in comparison.signals) if comparison.signals else 6
+        for s in comparison.signals:
+            where = "-" if s.passed else (f"{s.first:g}" if s.first == s.last else f"{s.first:g}..{s.last:g}")
+            print(f"{s.signal:<{width}}  {'ok' if s.passed else 'OUTSIDE':<7}  {s.outliers:>6} of {s.samples:<6} "
+                  f"t = {where:<14} {s.worst:.4g}")
+    if args.plot and comparison.status == "fail":
+        from cosim.validate.report import plot_against_baseline
+
+        plot_against_baseline(b, comparison).savefig(args.plot, dpi=110)
+    if comparison.status != "pass":
+        print(f"cosim diff: {comparison.message}", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print(f"cosim diff: {comparison.message}")
     return 0
 
 
@@ -473,9 +520,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="P.NAME=VALUE", default=[],
                    help="set a parameter in every run, after the suite's variants (repeatable), e.g. "
                         "--set mpc.adaptation=none")
+    p.add_argument("--save-baseline", metavar="BASE", help="store each completed run's results (the signals "
+                   "the criteria and the suite's baseline: list name) and the versions that made them in BASE")
+    p.add_argument("--baseline", metavar="BASE", help="compare each run against its results in BASE (a band in "
+                   "value and time, the suite's baseline: rel, abs, time), reported as the criterion 'baseline'")
     _timeout_options(p)
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no summary line")
     p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser(
+        "diff", help="compare two results folders within a tolerance band (exit 1 outside it)",
+        description="Compare the signals of results folder B against those of A (the reference): each "
+        "sample of B must lie in the band around A, abs + rel |A| wide in value and widened by --time "
+        "seconds around each time (an event that shifts less passes), as the FMI Cross-Check's "
+        "validation does. Prints one line per signal; exit code 1 when a signal leaves the band or "
+        "the runs end at different times.")
+    p.add_argument("a", help="reference results: a run folder (results.csv / results.parquet) or a file")
+    p.add_argument("b", help="results to check against A")
+    p.add_argument("--signals", nargs="+", metavar="SIGNAL", help="only these signals (default: every numeric "
+                   "signal both have)")
+    p.add_argument("--rel", type=float, default=1e-3, help="relative tolerance (default 1e-3)")
+    p.add_argument("--abs", type=float, default=1e-6, help="absolute tolerance in the signal's unit (default 1e-6)")
+    p.add_argument("--time", type=float, default=0.0, help="time-shift tolerance [s] (default 0)")
+    p.add_argument("--plot", metavar="PNG", help="when outside the band: write the overlay of A, its band and B")
+    p.add_argument("--quiet", "-q", action="store_true", help="print only the reason of a failure")
+    p.set_defaults(func=_cmd_diff)
 
     p = sub.add_parser(
         "crosscheck", help="run a tree of FMUs laid out as the FMI Cross-Check repository and judge them",

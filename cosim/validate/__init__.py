@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from cosim.description.run import Limits
 from cosim.runtime.guard import InterruptOnSignals
 from cosim.runtime.lock import OutputLock
+from cosim.validate.baseline import Baseline, BaselineWriter, RunComparison, worst_excess
 from cosim.validate.criteria import evaluate
 from cosim.validate.execute import (
     DaskCluster,
@@ -104,13 +105,17 @@ def _readable_parquet(path: Path) -> bool:
 
 def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | None = None,
               resume: bool = False, progress: bool = False, limits: Limits | None = None,
-              overrides: dict[str, dict[str, Any]] | None = None) -> SuiteResult:
+              overrides: dict[str, dict[str, Any]] | None = None, save_baseline: Path | str | None = None,
+              baseline: Path | str | None = None) -> SuiteResult:
     """Run a validation suite; see the module docstring. Raises ConfigError before any run, and
     OutputBusyError if another process writes into ``out``. ``limits``: timeouts that override
     the suite's (``cosim validate --timeout``); ``overrides``: parameters set in every run
-    (``cosim validate --set``)."""
+    (``cosim validate --set``); ``save_baseline``: a folder to store each run's results in as a
+    baseline; ``baseline``: such a folder to compare each run against (:mod:`.baseline`; a
+    folder that holds no baseline is a BaselineError before any run)."""
     started = time.perf_counter()
     suite = load_suite(path, overrides)
+    reference = Baseline(baseline) if baseline is not None else None
     if limits is not None:
         def override(own: Limits) -> Limits:
             return Limits(limits.run_timeout or own.run_timeout, limits.call_timeout or own.call_timeout,
@@ -129,7 +134,15 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
             check_suite(suite)  # else checked run by run while the first runs go (_run_checked_suite)
         out = Path(out)
         with OutputLock(out, "validate"):
-            result = _run_checked_suite(suite, out, workers, dask, resume, progress, started, pool)
+            writer = None
+            if save_baseline is not None:
+                from cosim.runner import package_versions
+
+                writer = BaselineWriter(save_baseline, suite, package_versions())
+            result = _run_checked_suite(suite, out, workers, dask, resume, progress, started, pool,
+                                        _Baselines(writer, reference))
+            if writer is not None:
+                writer.close()
         failed = False
         return result
     finally:
@@ -139,8 +152,32 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
             pool.close(kill=failed)
 
 
+@dataclass
+class _Baselines:
+    """What the suite does with baselines: write one (``writer``), compare against one (``reference``)."""
+
+    writer: BaselineWriter | None = None
+    reference: Baseline | None = None
+    comparisons: dict[str, RunComparison] = field(default_factory=dict)
+
+    def judge(self, suite: Suite, task: RunTask, outcome: RunOutcome, frame, wall: float) -> list[Verdict]:
+        if frame is not None and self.writer is not None:
+            self.writer.add(task, frame, outcome.metadata)
+        if self.reference is None:
+            return []
+        if frame is None:
+            reason = f"{(outcome.error or {}).get('type', 'Error')}: {(outcome.error or {}).get('message', '')}"
+            return [Verdict(task.label, task.digest, "baseline", "error", None, reason, wall)]
+        comparison = self.reference.compare(task.label, task.digest, frame, suite.baseline.tolerance)
+        self.comparisons[task.label] = comparison
+        return [Verdict(task.label, task.digest, "baseline", comparison.status, worst_excess(comparison),
+                        comparison.message, wall)]
+
+
 def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, resume: bool, progress: bool,
-                       started: float, pool: LocalWorkers | DaskCluster | None = None) -> SuiteResult:
+                       started: float, pool: LocalWorkers | DaskCluster | None = None,
+                       baselines: _Baselines | None = None) -> SuiteResult:
+    baselines = baselines or _Baselines()
     (out / "runs").mkdir(parents=True, exist_ok=True)
     outcomes: dict[str, RunOutcome] = {}
     todo: list[RunTask] = []
@@ -164,11 +201,14 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
         if outcome.status == "ok":
             frame = outcome.frame()
             results = [evaluate(c, frame) for c in criteria]
-            verdicts_of[task.label] = verdicts_for(task.label, task.digest, criteria, results, None, wall)
-            if any(v.status == "fail" for v in verdicts_of[task.label]):
+            verdicts = verdicts_for(task.label, task.digest, criteria, results, None, wall)
+            verdicts += baselines.judge(suite, task, outcome, frame, wall)
+            if any(v.status == "fail" for v in verdicts):
                 frames[task.label] = frame
         else:
-            verdicts_of[task.label] = verdicts_for(task.label, task.digest, criteria, None, outcome.error, wall)
+            verdicts = verdicts_for(task.label, task.digest, criteria, None, outcome.error, wall)
+            verdicts += baselines.judge(suite, task, outcome, None, wall)
+        verdicts_of[task.label] = verdicts
 
     held: list[RunOutcome] = []  # outcomes that arrive before the whole suite is checked
     checked = [not isinstance(pool, LocalWorkers)]
@@ -214,18 +254,25 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
             judge(task, outcomes[task.label])
         verdicts.extend(verdicts_of[task.label])
     elapsed = time.perf_counter() - started
-    _write_reports(out, suite, verdicts, frames, elapsed, len(todo), reused)
+    _write_reports(out, suite, verdicts, frames, elapsed, len(todo), reused, baselines)
     return SuiteResult(suite, verdicts, out, elapsed, len(todo), reused)
 
 
 def _write_reports(out: Path, suite: Suite, verdicts: list[Verdict], frames: dict[str, Any], elapsed: float,
-                   executed: int, reused: int) -> None:
+                   executed: int, reused: int, baselines: _Baselines) -> None:
     import pandas as pd
 
     write_junit(out / "junit.xml", suite.name, verdicts, elapsed)
-    summary = markdown_summary(suite.name, suite.criteria, verdicts, elapsed, executed, reused)
+    note = None
+    if baselines.reference is not None:
+        t = suite.baseline.tolerance
+        note = (f"each run against its baseline in `{baselines.reference.folder}` (saved with cosim "
+                f"{baselines.reference.index.get('versions', {}).get('cosim', '?')}), band rel {t.rel:g}, "
+                f"abs {t.abs:g}, time {t.time:g} s")
+    summary = markdown_summary(suite.name, suite.criteria, verdicts, elapsed, executed, reused, note)
     (out / "summary.md").write_text(summary, encoding="utf-8")
-    write_html(out / "report.html", summary, suite.name, suite.criteria, verdicts, frames)
+    write_html(out / "report.html", summary, suite.name, suite.criteria, verdicts, frames,
+               baselines.comparisons if baselines.reference is not None else None)
     pd.DataFrame([v.as_dict() for v in verdicts]).to_csv(out / "verdicts.csv", index=False)
 
 

@@ -92,7 +92,7 @@ def _md(text: str) -> str:
 
 
 def markdown_summary(suite_name: str, criteria: tuple[Criterion, ...], verdicts: list[Verdict],
-                     elapsed: float, runs_executed: int, runs_reused: int) -> str:
+                     elapsed: float, runs_executed: int, runs_reused: int, baseline: str | None = None) -> str:
     c = counts(verdicts)
     runs = _by_run(verdicts)
     failed_runs = sum(any(v.status != "pass" for v in row.values()) for row in runs.values())
@@ -112,11 +112,13 @@ def markdown_summary(suite_name: str, criteria: tuple[Criterion, ...], verdicts:
         for axis, labels in criterion.only:
             window.append(f"only {axis} = {' | '.join(labels)}")
         lines.append(f"- **{criterion.label()}**: `{criterion.text}`" + (f" ({', '.join(window)})" if window else ""))
+    if baseline is not None:
+        lines.append(f"- **baseline**: {baseline}")
     problems = [v for v in verdicts if v.status != "pass"]
     if problems:
         lines += ["", "## Failures and errors", "", "| run | criterion | verdict |", "|---|---|---|"]
         lines += [f"| {v.run} | {v.criterion} | {_md(v.message)} |" for v in problems]
-    names = [c.label() for c in criteria]
+    names = [c.label() for c in criteria] + (["baseline"] if baseline is not None else [])
     lines += ["", "## All runs", "", "| run | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
     for run, row in runs.items():
         lines.append(f"| {run} | " + " | ".join(_cell(row[n]) if n in row else "-" for n in names) + " |")
@@ -152,9 +154,62 @@ def _plot_failed_run(frame, criteria: list[Criterion]) -> str:
     return base64.b64encode(buffer.getvalue()).decode()
 
 
+def plot_against_baseline(frame, comparison, max_signals: int = 6):
+    """The signals outside their band: the baseline, its band (shaded) and the run, one panel
+    each, the outliers marked (a matplotlib Figure)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from cosim.validate.band import band
+
+    out = [s for s in comparison.signals if not s.passed][:max_signals]
+    reference = comparison.baseline_frame
+    fig, axes = plt.subplots(len(out), 1, figsize=(9, 1.2 + 2.2 * len(out)), sharex=True, squeeze=False)
+    t = frame["time"].to_numpy(dtype=float)
+    t_ref = reference["time"].to_numpy(dtype=float)
+    for ax, s in zip(axes[:, 0], out):
+        inside = (t >= t_ref[0]) & (t <= t_ref[-1])
+        y_ref = np.interp(t[inside], t_ref, reference[s.signal].to_numpy(dtype=float))
+        lower, upper = band(t[inside], y_ref, comparison.tolerance)
+        ax.fill_between(t[inside], lower, upper, color="0.85", label="band", step="mid")
+        ax.plot(t_ref, reference[s.signal], color="0.35", linewidth=1.2, label="baseline")
+        y = frame[s.signal].to_numpy(dtype=float)
+        ax.plot(t, y, color="#D55E00", linewidth=1.0, linestyle="--", label="this run")
+        bad = inside.copy()
+        bad[inside] = (y[inside] < lower) | (y[inside] > upper)
+        ax.plot(t[bad], y[bad], "x", color="#D55E00", markersize=4, label="outside the band")
+        ax.set_ylabel(s.signal)
+        ax.grid(True, alpha=0.3)
+        ax.set_title(_wrapped(s.describe(), 110), fontsize="small", loc="left")
+    axes[0, 0].legend(loc="best", fontsize="small")
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.tight_layout()
+    return fig
+
+
+def _wrapped(text: str, width: int) -> str:
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width))
+
+
+def _png(fig) -> str:
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=90)
+    plt.close(fig)
+    return base64.b64encode(buffer.getvalue()).decode()
+
+
 def write_html(path: Path, markdown: str, suite_name: str, criteria: tuple[Criterion, ...],
-               verdicts: list[Verdict], frames: dict[str, Any]) -> None:
-    """The summary as HTML and one plot per failed run (runs with a results frame)."""
+               verdicts: list[Verdict], frames: dict[str, Any], baselines: dict[str, Any] | None = None) -> None:
+    """The summary as HTML and one plot per failed run (runs with a results frame); with
+    ``baselines`` (run -> :class:`~cosim.validate.baseline.RunComparison`) a ``baseline`` column
+    and, for a run outside its band, the overlay of baseline, band and the run."""
     by_name = {c.label(): c for c in criteria}
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(suite_name)}</title>",
              "<style>body{font-family:sans-serif;margin:2em;max-width:1200px}table{border-collapse:collapse}"
@@ -163,7 +218,7 @@ def write_html(path: Path, markdown: str, suite_name: str, criteria: tuple[Crite
     c = counts(verdicts)
     parts.append(f"<h1>Validation suite {html.escape(suite_name)}</h1><p><b>{c['pass']}</b> passed, "
                  f"<b>{c['fail']}</b> failed, <b>{c['error']}</b> errors.</p>")
-    names = [cr.label() for cr in criteria]
+    names = [cr.label() for cr in criteria] + (["baseline"] if baselines is not None else [])
     parts.append("<table><tr><th>run</th>" + "".join(f"<th>{html.escape(n)}</th>" for n in names) + "</tr>")
     runs = _by_run(verdicts)
     for run, row in runs.items():
@@ -173,9 +228,11 @@ def write_html(path: Path, markdown: str, suite_name: str, criteria: tuple[Crite
         parts.append(f"<tr><td>{html.escape(run)}</td>{cells}</tr>")
     parts.append("</table>")
     for run, row in runs.items():
-        failed = [by_name[n] for n, v in row.items() if v.status == "fail"]
+        failed = [by_name[n] for n, v in row.items() if v.status == "fail" and n in by_name]
         errors = [v for v in row.values() if v.status == "error"]
-        if not failed and not errors:
+        comparison = (baselines or {}).get(run)
+        off_baseline = comparison is not None and comparison.status == "fail"
+        if not failed and not errors and not off_baseline:
             continue
         parts.append(f"<h2>{html.escape(run)}</h2>")
         if errors:
@@ -184,8 +241,11 @@ def write_html(path: Path, markdown: str, suite_name: str, criteria: tuple[Crite
         parts.append("<ul>" + "".join(f"<li>{html.escape(v.criterion)}: {html.escape(v.message)}</li>"
                                       for v in row.values() if v.status == "fail") + "</ul>")
         frame = frames.get(run)
-        if frame is not None:
+        if frame is not None and failed:
             parts.append(f"<img alt='signals of {html.escape(run)}' src='data:image/png;base64,"
                          f"{_plot_failed_run(frame, failed)}'>")
+        if frame is not None and off_baseline:
+            parts.append(f"<img alt='{html.escape(run)} against its baseline' src='data:image/png;base64,"
+                         f"{_png(plot_against_baseline(frame, comparison))}'>")
     parts.append("</body></html>")
     path.write_text("\n".join(parts), encoding="utf-8")

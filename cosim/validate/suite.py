@@ -51,6 +51,8 @@ from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem, did_you_mean
 from cosim.participants.fmu_archive import sha256_of
 from cosim.scenario.run_file import parse_run_text, read_limits
+from cosim.validate.band import Tolerance
+from cosim.validate.baseline import BaselineSpec
 from cosim.validate.criteria import Criterion, CriterionError, parse_criterion
 
 _VARIANT_KEYS = ("label", "set", "fmu", "connect", "run")
@@ -93,6 +95,7 @@ class Suite:
     runs: tuple[RunTask, ...]
     limits: Limits = Limits()
     results_url: str | None = None  # where Dask workers put each run's results (fsspec), instead of sending them back
+    baseline: BaselineSpec = field(default_factory=BaselineSpec)  # signals and band for --baseline
 
 
 @functools.lru_cache(maxsize=32)
@@ -409,7 +412,8 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
     data = load_yaml(path)
     reader = DocumentReader(str(path))
     top = reader.mapping(data, "", getattr(data, "line", 1), required=("base", "criteria"),
-                         optional=("name", "description", "matrix", "timeout", "confirm_large", "results_url"))
+                         optional=("name", "description", "matrix", "timeout", "confirm_large", "results_url",
+                                   "baseline"))
     if top is None:
         reader.raise_if_problems()
     base_dir = path.parent
@@ -466,9 +470,28 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
         reader.add("results_url", top.line_of("results_url"),
                    f"expected a URL that fsspec opens (file:///shared/results, s3://bucket/suite, ...), got {results_url!r}")
         reader.raise_if_problems()
+    baseline = _baseline_spec(reader, top)
+    reader.raise_if_problems()
     return Suite(path, reader.string(top, "name", "", default=path.stem) or path.stem,
                  reader.string(top, "description", "", default="") or "", tuple(criteria), tuple(runs), limits,
-                 results_url)
+                 results_url, baseline)
+
+
+def _baseline_spec(reader: DocumentReader, top: LineDict) -> BaselineSpec:
+    """``baseline: {signals: [...], rel: .., abs: .., time: ..}`` (all optional)."""
+    if "baseline" not in top:
+        return BaselineSpec()
+    node = reader.mapping(top["baseline"], "baseline", top.line_of("baseline"), optional=("signals", "rel", "abs", "time"))
+    if node is None:
+        return BaselineSpec()
+    signals = reader.string_list(node, "signals", "baseline") or []
+    values = {k: reader.number(node, k, "baseline", default=getattr(Tolerance(), k)) for k in ("rel", "abs", "time")}
+    try:
+        tolerance = Tolerance(**values)
+    except ValueError as exc:
+        reader.add("baseline", top.line_of("baseline"), str(exc))
+        return BaselineSpec()
+    return BaselineSpec(tuple(signals), tolerance)
 
 
 def check_suite(suite: Suite) -> None:

@@ -6,54 +6,12 @@ import xml.etree.ElementTree as ET
 
 import pandas as pd
 import pytest
+from pi_suite import CRITERIA, MATRIX, base_run, suite_file
 from project import require_module
 
 from cosim.cli import main
 from cosim.errors import ConfigError
 from cosim.validate import load_suite, run_suite
-
-
-def base_run(tmp_path, fmu, stop=20.0):
-    path = tmp_path / "base.yaml"
-    path.write_text(textwrap.dedent(f"""\
-        time: {{stop: {stop}, step: 0.1}}
-        participants:
-          plant: {{fmu: "{fmu}", role: longitudinal_plant, parameters: {{v0: 15.0}}}}
-          ctrl: {{controller: pi_speed}}
-          road:
-            source:
-              v_ref: {{profile: step, times: [0, 2], values: [15, 20], unit: m/s}}
-              theta: {{profile: constant, value: 0.0, unit: rad}}
-              s: {{profile: constant, value: 0.1, unit: "1"}}
-        connections:
-          - {{from: plant.v, to: ctrl.v}}
-          - {{from: road.v_ref, to: ctrl.v_ref}}
-          - {{from: road.theta, to: ctrl.theta}}
-          - {{from: ctrl.u, to: plant.u}}
-          - {{from: road.theta, to: plant.theta}}
-          - {{from: road.s, to: plant.s}}
-        record: [plant.v, road.v_ref, ctrl.u]
-        """))
-    return path
-
-
-def suite_file(tmp_path, matrix, criteria):
-    path = tmp_path / "suite.yaml"
-    path.write_text(f"name: t\nbase: base.yaml\nmatrix:\n{textwrap.indent(textwrap.dedent(matrix), '  ')}"
-                    f"criteria:\n{textwrap.indent(textwrap.dedent(criteria), '  ')}")
-    return path
-
-
-MATRIX = """\
-gain:
-  - {label: soft, set: {ctrl.kp: 0.6}}
-  - {label: firm, set: {ctrl.kp: 1.2}}
-mass: {parameter: plant.m, values: [1200, 1800]}
-"""
-CRITERIA = """\
-- {name: settles, expr: "settling_time(plant.v, target=20, band=0.5) < 12", after: 2.0}
-- {name: bounded, expr: "max(abs(ctrl.u)) <= 3.0"}
-"""
 
 
 def test_expansion_labels_ranges_and_seeded_samples(built_fmus, tmp_path):

@@ -1,0 +1,157 @@
+"""Regression baselines of a suite: each run's results as they were, and a comparison against them.
+
+``cosim validate SUITE --save-baseline DIR`` writes, for every run that completed,
+``DIR/runs/<slug>.parquet`` with ``time`` and the baseline's signals (those the criteria name and
+those the suite's ``baseline: {signals: [...]}`` adds) and ``DIR/baseline.json``: the suite, the
+tolerances, the package versions and, per run label, its file, its input hash, the FMUs' sha256
+and the versions that made it. ``cosim validate SUITE --baseline DIR`` adds a ``baseline``
+verdict to every run: each baseline signal inside the band of :mod:`cosim.validate.band` around
+its baseline (tolerances from the suite's ``baseline:``, default ``rel 1e-3, abs 1e-6, time 0``),
+and the run as long as its baseline. Runs are matched by label, not by input hash: a baseline is
+meant to outlive a change of the code or an FMU rebuild (the hash changes then; the report says
+so).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim.errors import CosimError
+from cosim.validate.band import SignalComparison, Tolerance, compare_signal
+from cosim.validate.criteria import resolve_signal
+
+INDEX = "baseline.json"
+FORMAT = 1
+
+
+@dataclass(frozen=True)
+class BaselineSpec:
+    """The suite's ``baseline:`` block: extra signals to keep and the band's tolerances."""
+
+    signals: tuple[str, ...] = ()
+    tolerance: Tolerance = field(default_factory=Tolerance)
+
+
+@dataclass(frozen=True)
+class RunComparison:
+    """A run against its baseline: ``status`` pass / fail / error, the reason, per-signal details."""
+
+    status: str
+    message: str
+    signals: tuple[SignalComparison, ...] = ()
+    baseline_frame: Any = None  # the baseline's DataFrame (for the report's overlay plot)
+    tolerance: Tolerance = field(default_factory=Tolerance)
+
+
+class BaselineError(CosimError):
+    """A baseline folder that cannot be read (missing, another format, a torn file)."""
+
+
+def slug(label: str) -> str:
+    """A file name for a run label (``a=1,b=x`` -> ``a=1,b=x``; other characters become ``_``)."""
+    return re.sub(r"[^A-Za-z0-9._=,+-]", "_", label)[:180] or "run"
+
+
+def signals_to_keep(criteria, spec: BaselineSpec, columns: list[str]) -> list[str]:
+    """The recorded columns a baseline keeps: the criteria's signals and the ``baseline`` list."""
+    names: list[str] = []
+    for criterion in criteria:
+        for name in criterion.signals:
+            names.append(resolve_signal(name, columns))
+    for name in spec.signals:
+        names.append(resolve_signal(name, columns))
+    return [n for n in dict.fromkeys(names) if n != "time"]
+
+
+class BaselineWriter:
+    """Writes a baseline run by run (as the suite's outcomes arrive) and the index at the end."""
+
+    def __init__(self, folder: Path | str, suite, versions: dict[str, str]):
+        self.folder = Path(folder)
+        (self.folder / "runs").mkdir(parents=True, exist_ok=True)
+        self.suite = suite
+        self.index: dict[str, Any] = {
+            "format": FORMAT, "suite": suite.name, "suite_file": str(suite.file), "versions": versions,
+            "tolerance": vars(suite.baseline.tolerance), "runs": {}}
+
+    def add(self, task, frame, metadata: dict[str, Any]) -> None:
+        columns = list(frame.columns)
+        keep = signals_to_keep([c for c in self.suite.criteria if c.applies_to(task.axes)], self.suite.baseline,
+                               columns)
+        name = f"runs/{slug(task.label)}.parquet"
+        frame[["time", *keep]].to_parquet(self.folder / name, index=False)
+        self.index["runs"][task.label] = {
+            "file": name, "digest": task.digest, "signals": keep, "rows": int(len(frame)),
+            "stop": float(frame["time"].iloc[-1]) if len(frame) else None,
+            "fmus": {k: v.get("sha256") for k, v in (metadata.get("fmus") or {}).items()},
+            "versions": metadata.get("versions", {})}
+
+    def close(self) -> None:
+        (self.folder / INDEX).write_text(json.dumps(self.index, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+
+
+class Baseline:
+    """A baseline folder, read: :meth:`compare` a run's results against its entry."""
+
+    def __init__(self, folder: Path | str):
+        self.folder = Path(folder)
+        path = self.folder / INDEX
+        if not path.is_file():
+            raise BaselineError(f"{self.folder} holds no baseline ({INDEX} not found): write one with "
+                                f"'cosim validate SUITE --save-baseline {self.folder}'")
+        try:
+            self.index = json.loads(path.read_text(encoding="utf-8"))
+        except ValueError as exc:
+            raise BaselineError(f"{path}: not a baseline index ({exc})") from None
+        if self.index.get("format") != FORMAT:
+            raise BaselineError(f"{path}: baseline format {self.index.get('format')!r}, this cosim reads {FORMAT}")
+
+    def frame(self, label: str):
+        import pandas as pd
+
+        entry = self.index["runs"][label]
+        return pd.read_parquet(self.folder / entry["file"])
+
+    def compare(self, label: str, digest: str, frame, tolerance: Tolerance) -> RunComparison:
+        entry = self.index["runs"].get(label)
+        if entry is None:
+            return RunComparison("error", f"no baseline for this run in {self.folder} (saved runs: "
+                                          f"{len(self.index['runs'])}; a run added since the baseline was saved?)")
+        try:
+            reference = self.frame(label)
+        except Exception as exc:  # noqa: BLE001 - pyarrow's errors for a torn file are not one type
+            return RunComparison("error", f"baseline file {entry['file']} unreadable: {exc}")
+        return compare_frames(reference, frame, entry["signals"], tolerance,
+                              note="" if digest == entry["digest"] else " (its inputs changed since the baseline)")
+
+
+def compare_frames(reference, frame, signals: list[str], tolerance: Tolerance, note: str = "") -> RunComparison:
+    """Every signal of ``frame`` against ``reference`` within the band, and the run's length."""
+    missing = [s for s in signals if s not in frame.columns]
+    if missing:
+        return RunComparison("error", f"not recorded now: {', '.join(missing)}", (), reference)
+    t, t_ref = frame["time"].to_numpy(dtype=float), reference["time"].to_numpy(dtype=float)
+    if t.size == 0 or t_ref.size == 0:
+        return RunComparison("error", "no rows to compare", (), reference)
+    results = tuple(compare_signal(s, t, frame[s].to_numpy(dtype=float), t_ref, reference[s].to_numpy(dtype=float),
+                                   tolerance) for s in signals)
+    problems = [r.describe() for r in results if not r.passed]
+    ends = abs(t[-1] - t_ref[-1]) > max(tolerance.time, 1e-9)
+    if ends:
+        problems.insert(0, f"the run ends at t = {t[-1]:g} s, its baseline at {t_ref[-1]:g} s")
+    band = f"rel {tolerance.rel:g}, abs {tolerance.abs:g}, time {tolerance.time:g} s"
+    if problems:
+        return RunComparison("fail", "; ".join(problems) + f" (band: {band}){note}", results, reference, tolerance)
+    return RunComparison("pass", f"{len(signals)} signals inside the band ({band}){note}", results, reference,
+                         tolerance)
+
+
+def worst_excess(comparison: RunComparison) -> float:
+    """The verdict's value: the largest distance outside the band over the signals (0 inside)."""
+    return float(max((s.worst for s in comparison.signals), default=0.0)) if comparison.signals else float(np.nan)
