@@ -200,24 +200,21 @@ def _with_step_counter(bar, reporter):
 
 
 class _Progress:
-    """A tqdm bar that appears only when a run takes longer than a second (and on a terminal)."""
+    """The run's progress (:mod:`cosim.runtime.progress`: a bar on a terminal, a line every few
+    seconds in a log), updated about 200 times a run."""
 
     def __init__(self, total: int, label: str, enabled: bool):
-        self._bar = None
-        if enabled:
-            from tqdm import tqdm
+        from cosim.runtime.progress import Progress
 
-            self._bar = tqdm(total=total, desc=label, unit="step", delay=1.0, leave=False,
-                             mininterval=0.25, file=sys.stderr)
+        self._progress = Progress(total, label, "step", enabled)
         self._every = max(1, total // 200)
 
     def __call__(self, step: int) -> None:
-        if self._bar is not None and step % self._every == 0:
-            self._bar.update(step - self._bar.n)
+        if step % self._every == 0:
+            self._progress.update(step)
 
     def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
+        self._progress.close()
 
 
 def run_system(system: System, out_dir: Path | str | None = None, formats: tuple[str, ...] = ("csv",),

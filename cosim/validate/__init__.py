@@ -224,7 +224,7 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
         else:  # nothing is written before every run of the suite has passed its check
             held.append(outcome)
         if bar is not None:
-            bar.update(1)
+            bar.finished(outcome.label, _outcome_line(outcome, verdicts_of.get(outcome.label)))
 
     def all_checked() -> None:
         checked[0] = True
@@ -276,11 +276,20 @@ def _write_reports(out: Path, suite: Suite, verdicts: list[Verdict], frames: dic
     pd.DataFrame([v.as_dict() for v in verdicts]).to_csv(out / "verdicts.csv", index=False)
 
 
+def _outcome_line(outcome: RunOutcome, verdicts: list[Verdict] | None) -> str:
+    wall = float(outcome.metadata.get("wall_time_s", 0.0) or 0.0)
+    if outcome.status != "ok":
+        return f"{outcome.status} ({(outcome.error or {}).get('type', 'error')}), {wall:.1f} s"
+    if verdicts is None:  # held until the whole suite is checked
+        return f"done, {wall:.1f} s"
+    bad = [v.criterion for v in verdicts if v.status != "pass"]
+    return (f"FAIL ({', '.join(bad)})" if bad else "pass") + f", {wall:.1f} s"
+
+
 def _progress(total: int, label: str, enabled: bool):
+    """A bar on a terminal; in a log, one line per finished run (:mod:`cosim.runtime.progress`)."""
     if not enabled or total == 0:
         return None
-    import sys
+    from cosim.runtime.progress import Progress
 
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=label, unit="run", file=sys.stderr, delay=1.0)
+    return Progress(total, label, "run", leave=True)
