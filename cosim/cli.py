@@ -174,8 +174,11 @@ def _cmd_export_controller(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from cosim.system import load_system
+    from cosim.system import is_ssp, load_system
 
+    kind = "run" if is_ssp(args.file) else _document_kind(args.file)
+    if kind != "run":
+        return _check_other_kind(args, kind)
     system = load_system(args.file, _overrides(args.set))
     spec = system.spec
     algorithm = system.algorithm()
@@ -193,6 +196,50 @@ def _cmd_check(args: argparse.Namespace) -> int:
         initialised = ", initialised"
     print(f"{args.file}: ok ({len(system.participants)} participants, {len(system.connections)} "
           f"connections, {spec.algorithm} order: {' -> '.join(algorithm.order)}{initialised})")
+    return 0
+
+
+def _document_kind(file: str) -> str:
+    """The kind of a YAML document (:mod:`cosim.documents.kinds`); ConfigError when it is none."""
+    from cosim.documents.kinds import KINDS, kind_of
+    from cosim.documents.loader import load_yaml
+    from cosim.errors import ConfigError, Problem
+
+    kind = kind_of(load_yaml(file))
+    if kind is None:
+        raise ConfigError([Problem(file, None, "", f"not a cosim document: expected 'kind: {' | '.join(KINDS)}', "
+                                                   "or the keys of one (a run file's participants, a suite's base "
+                                                   "and criteria, a comparison's runs and reference, a plant "
+                                                   "definition's variables)")])
+    return kind
+
+
+def _check_other_kind(args: argparse.Namespace, kind: str) -> int:
+    """``cosim check`` of a suite, a comparison or a plant definition: read and check it all."""
+    if kind == "suite":
+        from cosim.validate import check_suite, load_suite
+
+        suite = load_suite(args.file, _overrides(args.set))
+        check_suite(suite)  # every run built, every criterion's signals recorded
+        print(f"{args.file}: ok (suite '{suite.name}': {len(suite.runs)} runs built, {len(suite.criteria)} criteria "
+              f"checked against their signals)")
+    elif kind == "comparison":
+        from cosim.studies.compare import load_comparison
+        from cosim.system import load_system
+
+        comparison = load_comparison(args.file)
+        for run in comparison.runs:
+            load_system(run.run_file, run.overrides).algorithm()
+        print(f"{args.file}: ok (comparison '{comparison.name}': {len(comparison.runs)} runs built, "
+              f"reference '{comparison.reference}')")
+    else:  # a plant definition
+        from pathlib import Path
+
+        from cosim.fmubuild.reader import load_definition
+
+        definition = load_definition(Path(args.file))
+        print(f"{args.file}: ok (plant definition '{definition.name}': {len(definition.variables)} variables, "
+              f"FMI {', '.join(str(v) for v in definition.fmi_versions)})")
     return 0
 
 
@@ -476,13 +523,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_export_controller)
 
     p = sub.add_parser(
-        "check", help="validate a run file without running it",
-        description="Validate a run file: structure, FMUs (archive safety, binaries for this platform, "
-        "unsupported features), parameters (types, ranges, min/max), controllers, step sizes, "
-        "roles, connections (causality, type, unit, one driver per input) and algebraic loops; then "
-        "instantiate and initialise every participant as 'run' does before step 0 (GUID, parameter "
-        "checks of the FMUs). Lists every problem with file, line and key path; exit code 1 if there is any.")
-    p.add_argument("file", help="run file (YAML)")
+        "check", help="validate a run file, a suite, a comparison, a plant definition or an .ssp without running it",
+        description="Validate a document of any kind (its 'kind:', or its shape). A run file or an .ssp: "
+        "structure, FMUs (archive safety, binaries for this platform, unsupported features), parameters "
+        "(types, ranges, min/max), controllers, step sizes, roles, connections (causality, type, unit, one "
+        "driver per input) and algebraic loops; then instantiate and initialise every participant as 'run' "
+        "does before step 0 (GUID, parameter checks of the FMUs). A suite: its matrix expanded and every run "
+        "built, every criterion's signals looked up. A comparison: every run built. A plant definition "
+        "(fmus/<Name>/model.yaml): read and checked as 'build-fmus' would. Lists every problem with file, line "
+        "and key path; exit code 1 if there is any.")
+    p.add_argument("file", help="run file, suite or comparison (YAML), plant definition (model.yaml) or .ssp")
     p.add_argument("--set", action="append", metavar="P.NAME=VALUE", default=[], help="as for 'run'")
     p.add_argument("--static", action="store_true",
                    help="check the files only: do not load the FMUs' binaries and initialise them (by default "

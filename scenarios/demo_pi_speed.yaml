@@ -1,5 +1,6 @@
 # Demo: the longitudinal point-mass plant FMU under PI speed control over a hilly road.
 # Run:  cosim run scenarios/demo_pi_speed.yaml --out out/demo && cosim plot out/demo
+kind: run
 name: demo_pi_speed
 description: >
   PI speed control (with grade feed-forward) of the VehicleLongitudinal FMU over a road that

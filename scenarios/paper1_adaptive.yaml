@@ -2,6 +2,7 @@
 # docs/longitudinal-mpc.md: every row of Tables I and II is visited (road profile: paper1_road.csv).
 #   cosim run scenarios/paper1_adaptive.yaml --out out/paper1_adaptive
 #   cosim compare scenarios/paper1_compare.yaml --out out/paper1      (figure + metrics table)
+kind: run
 name: paper1_adaptive
 description: Adaptive-weight longitudinal MPC (Tables I and II, eq 12) driving the VehicleLongitudinal FMU
 time: {start: 0.0, stop: 100.0, step: 0.1}

@@ -3,6 +3,7 @@
 # writes out/paper1/comparison.png (the six panels of the paper's Fig 2), metrics.md / .csv and
 # one results folder per run. Eq 13 (DJ) is reported for the adaptive run against each baseline;
 # its value depends mostly on the baseline (docs/longitudinal-mpc.md), hence several of them.
+kind: comparison
 name: paper1
 description: Road-condition-adaptive vs fixed-weight longitudinal MPC (paper 1, Fig 2 and eq 13)
 figure: longitudinal

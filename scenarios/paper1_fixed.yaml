@@ -2,6 +2,7 @@
 # docs/longitudinal-mpc.md: every row of Tables I and II is visited (road profile: paper1_road.csv).
 #   cosim run scenarios/paper1_fixed.yaml --out out/paper1_fixed
 #   cosim compare scenarios/paper1_compare.yaml --out out/paper1      (figure + metrics table)
+kind: run
 name: paper1_fixed
 description: Fixed-weight baseline (W = 0.25 each) of the same MPC, driving the VehicleLongitudinal FMU
 time: {start: 0.0, stop: 100.0, step: 0.1}

@@ -3,6 +3,7 @@
 # The fixed model is wrong by an order of magnitude in speed here: those runs leave the road and
 # the controller gives up; the table keeps them, with the time they failed.
 #   cosim compare scenarios/paper2_compare_car.yaml --out out/paper2_car
+kind: comparison
 name: paper2_car
 description: Fixed vs speed-scheduled lateral MPC, passenger car, 10 and 20 m/s
 figure: lateral

@@ -2,6 +2,7 @@
 # speed-scheduled one (re-linearised at the current speed every step) at 1 and 3 m/s, through the
 # stepper actuator and the BicycleLateral FMU. Paper 2 reports that its controller fails at 3 m/s.
 #   cosim compare scenarios/paper2_compare_small_car.yaml --out out/paper2_small_car
+kind: comparison
 name: paper2_small_car
 description: Fixed vs speed-scheduled lateral MPC, small car, 1 and 3 m/s
 figure: lateral

@@ -1,6 +1,7 @@
 # Paper 2: lane change from the right to the left lane at 3 m/s with the small (F1TENTH-like) car,
 # through the stepper steering actuator. Lane width 1 m; the manoeuvre runs from X = 2 m to 8 m.
 #   cosim run scenarios/paper2_lane_change_3ms.yaml --out out/paper2_3ms --plot
+kind: run
 name: paper2_lane_change_3ms
 description: Lateral MPC (speed-scheduled), small car at 3 m/s, lane change through StepperActuator -> BicycleLateral
 time: {start: 0.0, stop: 10.0, step: 0.01}        # 10 ms plant/actuator step; the MPC samples at 0.1 s

@@ -1,6 +1,7 @@
 # Paper 2: lane change from the right to the left lane with the passenger car at 10 m/s (20 m/s with
 # --set plant.vx=20 --set speed.vx=20), through the stepper actuator. 4 m lanes, the move from X = 20 m to 70 m.
 #   cosim run scenarios/paper2_lane_change_car.yaml --out out/paper2_car --plot
+kind: run
 name: paper2_lane_change_car
 description: Lateral MPC (speed-scheduled), passenger car at 10 m/s, lane change through StepperActuator -> BicycleLateral
 time: {start: 0.0, stop: 20.0, step: 0.01}        # 10 ms plant/actuator step; the MPC samples at 0.1 s

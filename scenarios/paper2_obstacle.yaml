@@ -3,6 +3,7 @@
 # +-5 m x +-4 m, detected 30 m ahead). The MPC shifts its reference to the adjacent lane and keeps
 # the car's body out of the safe zone with a soft lateral constraint; the clearance is recorded.
 #   cosim run scenarios/paper2_obstacle.yaml --out out/paper2_obstacle --plot
+kind: run
 name: paper2_obstacle
 description: Lateral MPC, passenger car at 10 m/s, static obstacle in the lane, through StepperActuator -> BicycleLateral
 time: {start: 0.0, stop: 20.0, step: 0.01}        # the obstacle is passed at 5 s (10 m/s); settled after

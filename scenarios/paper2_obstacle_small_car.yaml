@@ -3,6 +3,7 @@
 # obstacle in the middle lane at X = 12 m, safe zone +-0.55 m x +-1 m (half sizes: the obstacle's length
 # and the lane width, as MathWorks' +-5 m x +-4 m for a 5 m car on 4 m lanes), detected 7 m ahead.
 #   cosim run scenarios/paper2_obstacle_small_car.yaml --out out/paper2_obstacle_small_car --plot
+kind: run
 name: paper2_obstacle_small_car
 description: Lateral MPC, small car at 3 m/s, static obstacle in the lane, through StepperActuator -> BicycleLateral
 time: {start: 0.0, stop: 20.0, step: 0.01}        # 20 s: at 1 m/s the car passes the obstacle at 12 s

@@ -6,6 +6,7 @@
 # The paper's fixed-model controller on the same plants (5 of the 50 runs fail, docs/validation.md):
 #   cosim validate scenarios/validate_lateral.yaml --out out/validate_lateral_fixed --set mpc.adaptation=none
 # The nonlinear twin (Pacejka tyres) replaces the linear bicycle by changing one line (the FMU).
+kind: suite
 name: validate_lateral
 description: Lateral MPC over plants, speeds and cornering stiffness
 base: paper2_lane_change_car.yaml

@@ -9,6 +9,7 @@
 # At 20 m/s MathWorks' obstacle scene is scaled in time: the obstacle at X = 100 m, detected 60 m ahead
 # (2 s straight, then 3 s to the obstacle, as at 10 m/s); with X = 50 m and 30 m the avoidance asks more
 # of the Pacejka tyres than they give, at the nominal stiffness too (docs/lateral-mpc.md).
+kind: suite
 name: validate_lateral_robust
 description: Lateral MPC (adaptive stiffness) over the +-30 % stiffness corners, four speeds, two manoeuvres, two plants
 base: paper2_lane_change_car.yaml

@@ -4,6 +4,7 @@
 # The point-mass plant has no friction input: its "road friction" axis is k_beta, the slip gain of
 # the rolling-resistance factor beta(s). The wheel plant (one line swapped) computes its own slip,
 # which the MPC then reads from plant.slip instead of the road profile; its friction axis is mu.
+kind: suite
 name: validate_longitudinal
 description: Longitudinal MPC, adaptive vs fixed weights, over plants, masses and road friction
 base: paper1_adaptive.yaml

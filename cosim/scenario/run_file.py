@@ -41,6 +41,7 @@ from cosim.description.run import (
     TimeSpec,
 )
 from cosim.documents.loader import LineDict, parse_yaml, read_text_bounded
+from cosim.documents.kinds import expect_kind
 from cosim.documents.reader import DocumentReader, describe, join, value_shape_problem
 
 
@@ -285,9 +286,10 @@ def _metrics(reader: DocumentReader, top: LineDict) -> dict[str, Any] | None:
 def parse_run(data: Any, file: Path, text: str = "") -> RunSpec:
     """Validate the structure of a parsed run file; ConfigError listing every problem."""
     file = Path(file)
+    expect_kind(data, str(file), "run")
     reader = DocumentReader(str(file))
     top = reader.mapping(data, "", getattr(data, "line", 1), required=("time", "participants"),
-                         optional=("name", "description", "algorithm", "on_nan", "connections",
+                         optional=("kind", "name", "description", "algorithm", "on_nan", "connections",
                                    "record", "output", "metrics", "timeout", "confirm_large", "loops"))
     if top is None:
         reader.raise_if_problems()

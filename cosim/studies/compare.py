@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.documents.kinds import expect_kind
 from cosim.documents.loader import load_yaml
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem
@@ -60,9 +61,10 @@ def load_comparison(path: Path | str) -> Comparison:
 
     path = Path(path)
     data = load_yaml(path)
+    expect_kind(data, str(path), "comparison")
     reader = DocumentReader(str(path))
     top = reader.mapping(data, "", getattr(data, "line", 1), required=("runs", "reference"),
-                         optional=("name", "description", "figure"))
+                         optional=("kind", "name", "description", "figure"))
     if top is None:
         reader.raise_if_problems()
     runs = []

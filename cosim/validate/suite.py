@@ -47,6 +47,7 @@ import numpy as np
 
 from cosim.description.run import ConnectionSpec, Limits, RunSpec
 from cosim.documents.loader import LineDict, load_yaml, read_text_bounded
+from cosim.documents.kinds import expect_kind
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem, did_you_mean
 from cosim.participants.fmu_archive import sha256_of
@@ -410,10 +411,11 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
     of each run's hash. A participant no run has is an error."""
     path = Path(path)
     data = load_yaml(path)
+    expect_kind(data, str(path), "suite")
     reader = DocumentReader(str(path))
     top = reader.mapping(data, "", getattr(data, "line", 1), required=("base", "criteria"),
-                         optional=("name", "description", "matrix", "timeout", "confirm_large", "results_url",
-                                   "baseline"))
+                         optional=("kind", "name", "description", "matrix", "timeout", "confirm_large",
+                                   "results_url", "baseline"))
     if top is None:
         reader.raise_if_problems()
     base_dir = path.parent
