@@ -91,8 +91,8 @@ def build_fmu(spec: ParticipantSpec, out: DocumentReader, infos: dict[str, FMUIn
     problems = start_value_problems(info, spec.parameters)
     for name, message in problems.items():
         if message.startswith("no variable named"):
-            settable = [v.name for v in info.variables.values() if v.causality in ("parameter", "input")]
-            message = f"{info.path.name} has no variable '{name}'{did_you_mean(name, settable)}"
+            settable = [v for v in info.variables.values() if v.causality in ("parameter", "input")]
+            message = f"{info.path.name} has no variable '{name}'{_variable_hint(name, settable)}"
         else:
             message = f"{info.path.name}: {message}"
         out.add(join(join(spec.path, "parameters"), name), message)
@@ -154,3 +154,19 @@ def _named_parameter(message: str, parameters: Mapping[str, Any]) -> str | None:
         return min(found)[1]
     words = [w.strip(".,:;()") for w in message.replace("invalid", " ").split()]  # "ny must be ...", "eps_abs and ..."
     return next((w for w in words if w in parameters), None)
+
+
+def _variable_hint(name: str, variables) -> str:
+    """A did-you-mean by spelling, or else by meaning: the variable whose description has the
+    word (``mass`` -> ``m``, "Vehicle mass")."""
+    hint = did_you_mean(name, [v.name for v in variables])
+    if hint:
+        return hint
+    import re
+
+    word = re.compile(rf"\b{re.escape(name.replace('_', ' '))}\b", re.IGNORECASE)
+    by_meaning = [v for v in variables if v.description and word.search(v.description)]
+    if len(by_meaning) == 1:
+        v = by_meaning[0]
+        return f" (did you mean '{v.name}': {v.description}?)"
+    return ""

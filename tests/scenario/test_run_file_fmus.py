@@ -113,7 +113,9 @@ def write(path, text):
 def test_unknown_parameter_has_did_you_mean(built_fmus):
     found = problems(run_file(built_fmus["VehicleLongitudinal"], ", mass: 1800"))
     assert any("x.yaml:6 participants.plant.parameters.mass: VehicleLongitudinal.fmu has no variable "
-               "'mass'" in p for p in found), found
+               "'mass' (did you mean 'm': Vehicle mass?)" in p for p in found), found  # by the description
+    found = problems(run_file(built_fmus["VehicleLongitudinal"], ", Cdd: 0.3"))
+    assert any("has no variable 'Cdd' (did you mean 'Cd'?)" in p for p in found), found  # by the spelling
 
 
 def test_parameter_that_is_an_output_or_of_wrong_type(built_fmus):

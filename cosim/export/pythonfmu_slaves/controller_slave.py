@@ -95,7 +95,8 @@ class CosimControllerSlave(Fmi2Slave):
         what = (f"FMU '{interface['model_name']}' runs the cosim controller "
                 f"'{interface['controller']}' in the importing tool's Python")
         need = (f"it needs a Python >= 3.11 with cosim {interface['cosim_version']} (or newer) installed "
-                f"(pip install cosim; the packages 'controllers', numpy, scipy, osqp)")
+                f"(this project's package, installed from its repository or wheel: not the unrelated 'cosim' "
+                f"on PyPI; it brings the packages 'controllers', numpy, scipy, osqp)")
         try:
             import controllers
         except Exception as exc:  # noqa: BLE001 - ImportError, or a broken numpy/osqp installation
