@@ -40,8 +40,8 @@ from cosim.description.run import (
     SignalSpec,
     TimeSpec,
 )
-from cosim.documents.loader import LineDict, parse_yaml, read_text_bounded
 from cosim.documents.kinds import expect_kind
+from cosim.documents.loader import LineDict, parse_yaml, read_text_bounded
 from cosim.documents.reader import DocumentReader, describe, join, value_shape_problem
 
 

@@ -46,8 +46,8 @@ from typing import Any
 import numpy as np
 
 from cosim.description.run import ConnectionSpec, Limits, RunSpec
-from cosim.documents.loader import LineDict, load_yaml, read_text_bounded
 from cosim.documents.kinds import expect_kind
+from cosim.documents.loader import LineDict, load_yaml, read_text_bounded
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem, did_you_mean
 from cosim.participants.fmu_archive import sha256_of
