@@ -371,9 +371,9 @@ def _cmd_diff(args: argparse.Namespace) -> int:
             print(f"{s.signal:<{width}}  {'ok' if s.passed else 'OUTSIDE':<7}  {s.outliers:>6} of {s.samples:<6} "
                   f"t = {where:<14} {s.worst:.4g}")
     if args.plot and comparison.status == "fail":
-        from cosim.validate.report import plot_against_baseline
+        from cosim.validate.figures import baseline_figure
 
-        plot_against_baseline(b, comparison).savefig(args.plot, dpi=110)
+        baseline_figure(b, comparison).savefig(args.plot, dpi=110)
     if comparison.status != "pass":
         print(f"cosim diff: {comparison.message}", file=sys.stderr)
         return 1

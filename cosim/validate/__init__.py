@@ -200,6 +200,7 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
         criteria = tuple(c for c in suite.criteria if c.applies_to(task.axes))
         if outcome.status == "ok":
             frame = outcome.frame()
+            frame.attrs["units"] = outcome.metadata.get("units", {})
             results = [evaluate(c, frame) for c in criteria]
             verdicts = verdicts_for(task.label, task.digest, criteria, results, None, wall)
             verdicts += baselines.judge(suite, task, outcome, frame, wall)
@@ -208,6 +209,10 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
         else:
             verdicts = verdicts_for(task.label, task.digest, criteria, None, outcome.error, wall)
             verdicts += baselines.judge(suite, task, outcome, None, wall)
+            partial = _partial_frame(outcome)
+            if partial is not None:  # the report plots what the run recorded before it failed
+                partial.attrs["units"] = outcome.metadata.get("units", {})
+                frames[task.label] = partial
         verdicts_of[task.label] = verdicts
 
     held: list[RunOutcome] = []  # outcomes that arrive before the whole suite is checked
@@ -274,6 +279,15 @@ def _write_reports(out: Path, suite: Suite, verdicts: list[Verdict], frames: dic
     write_html(out / "report.html", summary, suite.name, suite.criteria, verdicts, frames,
                baselines.comparisons if baselines.reference is not None else None)
     pd.DataFrame([v.as_dict() for v in verdicts]).to_csv(out / "verdicts.csv", index=False)
+
+
+def _partial_frame(outcome: RunOutcome):
+    """The rows a failed run recorded (None when there are none or they cannot be read)."""
+    try:
+        frame = outcome.frame()
+    except Exception:  # noqa: BLE001 - a torn Parquet of a crashed worker: no plot, the verdict stands
+        return None
+    return frame if frame is not None and len(frame) else None
 
 
 def _outcome_line(outcome: RunOutcome, verdicts: list[Verdict] | None) -> str:

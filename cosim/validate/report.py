@@ -11,15 +11,14 @@
 
 from __future__ import annotations
 
-import base64
 import html
-import io
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from cosim.validate.criteria import Criterion, Outcome, resolve_signal
+from cosim.validate.criteria import Criterion, Outcome
+from cosim.validate.figures import baseline_figure, criteria_figure, png
 
 
 @dataclass(frozen=True)
@@ -125,86 +124,6 @@ def markdown_summary(suite_name: str, criteria: tuple[Criterion, ...], verdicts:
     return "\n".join(lines) + "\n"
 
 
-def _plot_failed_run(frame, criteria: list[Criterion]) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    columns = list(frame.columns)
-    signals = list(dict.fromkeys(resolve_signal(s, columns) for c in criteria for s in c.signals))
-    fig, axes = plt.subplots(len(signals), 1, figsize=(9, 1.5 + 2.0 * len(signals)), sharex=True, squeeze=False)
-    for ax, signal in zip(axes[:, 0], signals):
-        ax.plot(frame["time"], frame[signal], label=signal, linewidth=1.3)
-        for c in criteria:
-            if c.after is not None:
-                ax.axvspan(frame["time"].iloc[0], c.after, color="0.9", zorder=0)
-            if c.before is not None:
-                ax.axvspan(c.before, frame["time"].iloc[-1], color="0.9", zorder=0)
-            if c.last is not None:
-                ax.axvspan(frame["time"].iloc[0], frame["time"].iloc[-1] - c.last, color="0.9", zorder=0)
-        ax.set_ylabel(signal)
-        ax.grid(True, alpha=0.3)
-    axes[0, 0].set_title("; ".join(f"{c.label()}: {c.text}" for c in criteria), fontsize="small", loc="left")
-    axes[-1, 0].set_xlabel("time [s] (grey: outside the evaluation window)")
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=90)
-    plt.close(fig)
-    return base64.b64encode(buffer.getvalue()).decode()
-
-
-def plot_against_baseline(frame, comparison, max_signals: int = 6):
-    """The signals outside their band: the baseline, its band (shaded) and the run, one panel
-    each, the outliers marked (a matplotlib Figure)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from cosim.validate.band import band
-
-    out = [s for s in comparison.signals if not s.passed][:max_signals]
-    reference = comparison.baseline_frame
-    fig, axes = plt.subplots(len(out), 1, figsize=(9, 1.2 + 2.2 * len(out)), sharex=True, squeeze=False)
-    t = frame["time"].to_numpy(dtype=float)
-    t_ref = reference["time"].to_numpy(dtype=float)
-    for ax, s in zip(axes[:, 0], out):
-        inside = (t >= t_ref[0]) & (t <= t_ref[-1])
-        y_ref = np.interp(t[inside], t_ref, reference[s.signal].to_numpy(dtype=float))
-        lower, upper = band(t[inside], y_ref, comparison.tolerance)
-        ax.fill_between(t[inside], lower, upper, color="0.85", label="band", step="mid")
-        ax.plot(t_ref, reference[s.signal], color="0.35", linewidth=1.2, label="baseline")
-        y = frame[s.signal].to_numpy(dtype=float)
-        ax.plot(t, y, color="#D55E00", linewidth=1.0, linestyle="--", label="this run")
-        bad = inside.copy()
-        bad[inside] = (y[inside] < lower) | (y[inside] > upper)
-        ax.plot(t[bad], y[bad], "x", color="#D55E00", markersize=4, label="outside the band")
-        ax.set_ylabel(s.signal)
-        ax.grid(True, alpha=0.3)
-        ax.set_title(_wrapped(s.describe(), 110), fontsize="small", loc="left")
-    axes[0, 0].legend(loc="best", fontsize="small")
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.tight_layout()
-    return fig
-
-
-def _wrapped(text: str, width: int) -> str:
-    import textwrap
-
-    return "\n".join(textwrap.wrap(text, width))
-
-
-def _png(fig) -> str:
-    import matplotlib.pyplot as plt
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=90)
-    plt.close(fig)
-    return base64.b64encode(buffer.getvalue()).decode()
-
-
 def write_html(path: Path, markdown: str, suite_name: str, criteria: tuple[Criterion, ...],
                verdicts: list[Verdict], frames: dict[str, Any], baselines: dict[str, Any] | None = None) -> None:
     """The summary as HTML and one plot per failed run (runs with a results frame); with
@@ -235,17 +154,21 @@ def write_html(path: Path, markdown: str, suite_name: str, criteria: tuple[Crite
         if not failed and not errors and not off_baseline:
             continue
         parts.append(f"<h2>{html.escape(run)}</h2>")
+        frame = frames.get(run)
         if errors:
             parts.append(f"<p class='error'>{html.escape(errors[0].message)}</p>")
-            continue
-        parts.append("<ul>" + "".join(f"<li>{html.escape(v.criterion)}: {html.escape(v.message)}</li>"
-                                      for v in row.values() if v.status == "fail") + "</ul>")
-        frame = frames.get(run)
-        if frame is not None and failed:
+            failed = [by_name[n] for n in row if n in by_name]  # what the run got to: all its criteria
+            note = f"the run did not complete: {errors[0].message}"
+        else:
+            parts.append("<ul>" + "".join(f"<li>{html.escape(v.criterion)}: {html.escape(v.message)}</li>"
+                                          for v in row.values() if v.status == "fail") + "</ul>")
+            note = None
+        if frame is not None and len(frame) and failed:
+            values = {v.criterion: v for v in row.values()}
             parts.append(f"<img alt='signals of {html.escape(run)}' src='data:image/png;base64,"
-                         f"{_plot_failed_run(frame, failed)}'>")
+                         f"{png(criteria_figure(frame, failed, values, note))}'>")
         if frame is not None and off_baseline:
             parts.append(f"<img alt='{html.escape(run)} against its baseline' src='data:image/png;base64,"
-                         f"{_png(plot_against_baseline(frame, comparison))}'>")
+                         f"{png(baseline_figure(frame, comparison))}'>")
     parts.append("</body></html>")
     path.write_text("\n".join(parts), encoding="utf-8")
