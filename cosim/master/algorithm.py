@@ -187,8 +187,11 @@ class FixedStepAlgorithm:
         plan = plan_order(self.names, self.participants, self.connections, self.exposed_inputs, self.loops)
         self.loop_plan = plan
         self._immediate = plan.immediate
+        named = set(self.loops.break_at) if self.loops is not None else set()
         for label, why in plan.delayed.items():
-            if why.startswith("breaks") or why.startswith("torn"):
+            if label in named:  # where the run file said to break it: no surprise to warn about
+                log.info("algebraic loop: connection %s %s, as the run file names it", label, why)
+            elif why.startswith("breaks") or why.startswith("torn"):
                 log.warning("algebraic loop: connection %s %s", label, why)
             else:
                 log.info("connection %s carries the previous step's value: %s", label, why)

@@ -222,14 +222,14 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
         _store(out, by_label[outcome.label], outcome)
         outcomes[outcome.label] = outcome
         judge(by_label[outcome.label], outcome)
+        if bar is not None:  # a run's line once its verdicts are in
+            bar.finished(outcome.label, _outcome_line(outcome, verdicts_of.get(outcome.label)))
 
     def on_outcome(outcome: RunOutcome) -> None:
         if checked[0]:
             keep(outcome)
         else:  # nothing is written before every run of the suite has passed its check
             held.append(outcome)
-        if bar is not None:
-            bar.finished(outcome.label, _outcome_line(outcome, verdicts_of.get(outcome.label)))
 
     def all_checked() -> None:
         checked[0] = True
@@ -294,7 +294,7 @@ def _outcome_line(outcome: RunOutcome, verdicts: list[Verdict] | None) -> str:
     wall = float(outcome.metadata.get("wall_time_s", 0.0) or 0.0)
     if outcome.status != "ok":
         return f"{outcome.status} ({(outcome.error or {}).get('type', 'error')}), {wall:.1f} s"
-    if verdicts is None:  # held until the whole suite is checked
+    if verdicts is None:
         return f"done, {wall:.1f} s"
     bad = [v.criterion for v in verdicts if v.status != "pass"]
     return (f"FAIL ({', '.join(bad)})" if bad else "pass") + f", {wall:.1f} s"
