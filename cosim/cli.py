@@ -200,18 +200,12 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _document_kind(file: str) -> str:
-    """The kind of a YAML document (:mod:`cosim.documents.kinds`); ConfigError when it is none."""
-    from cosim.documents.kinds import KINDS, kind_of
+    """The kind of a YAML document (:mod:`cosim.documents.kinds`); a document of no recognisable
+    kind is read as a run file, whose reader names every key it misses."""
+    from cosim.documents.kinds import kind_of
     from cosim.documents.loader import load_yaml
-    from cosim.errors import ConfigError, Problem
 
-    kind = kind_of(load_yaml(file))
-    if kind is None:
-        raise ConfigError([Problem(file, None, "", f"not a cosim document: expected 'kind: {' | '.join(KINDS)}', "
-                                                   "or the keys of one (a run file's participants, a suite's base "
-                                                   "and criteria, a comparison's runs and reference, a plant "
-                                                   "definition's variables)")])
-    return kind
+    return kind_of(load_yaml(file)) or "run"
 
 
 def _check_other_kind(args: argparse.Namespace, kind: str) -> int:
@@ -228,8 +222,12 @@ def _check_other_kind(args: argparse.Namespace, kind: str) -> int:
         from cosim.system import load_system
 
         comparison = load_comparison(args.file)
+        extra = _overrides(args.set)
         for run in comparison.runs:
-            load_system(run.run_file, run.overrides).algorithm()
+            overrides = {p: dict(v) for p, v in run.overrides.items()}
+            for participant, values in extra.items():
+                overrides.setdefault(participant, {}).update(values)
+            load_system(run.run_file, overrides).algorithm()
         print(f"{args.file}: ok (comparison '{comparison.name}': {len(comparison.runs)} runs built, "
               f"reference '{comparison.reference}')")
     else:  # a plant definition
@@ -356,14 +354,18 @@ def _cmd_diff(args: argparse.Namespace) -> int:
         except FileNotFoundError:
             raise CosimError(f"{folder}: no results (results.csv or results.parquet) found") from None
     a, b = frames
-    common = [c for c in a.columns if c in b.columns and c != "time" and a[c].dtype.kind in "fiub"]
+    for frame, name in ((a, args.a), (b, args.b)):
+        if "time" not in frame.columns:
+            raise CosimError(f"{name}: no 'time' column (columns: {', '.join(map(str, frame.columns[:8]))})")
+    common = [c for c in a.columns if c in b.columns and c != "time" and a[c].dtype.kind in "fiub"
+              and b[c].dtype.kind in "fiub"]
     try:
         signals = [resolve_signal(s, list(a.columns)) for s in args.signals] if args.signals else common
     except ValueError as exc:
         raise CosimError(str(exc)) from None
     if not signals:
         raise CosimError(f"{args.a} and {args.b} have no numeric signal in common")
-    comparison = compare_frames(a, b, signals, tolerance)
+    comparison = compare_frames(a, b, signals, tolerance, names=("A", "B"))
     if not args.quiet:
         width = max(len(s.signal) for s in comparison.signals) if comparison.signals else 6
         for s in comparison.signals:

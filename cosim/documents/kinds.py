@@ -4,9 +4,10 @@ Every document may say what it is with a top-level ``kind:``: ``run`` (a run fil
 run``), ``suite`` (a validation suite: ``cosim validate``) or ``comparison`` (a study:
 ``cosim compare``). Without it the kind follows from the shape, as the files had it before
 ``kind:`` existed: ``participants`` makes a run file, ``base`` + ``criteria`` (or ``matrix``) a
-suite, ``runs`` + ``reference`` a comparison, ``variables`` a plant definition
+suite, ``runs`` + ``reference`` a comparison, ``name`` + ``variables`` a plant definition
 (``fmus/<Name>/model.yaml``, whose own ``kind`` is the model's: ``continuous`` or ``discrete``).
-A command given a document of another kind says which command reads it.
+A command given a document of another kind says which command reads it; ``cosim check`` reads a
+document of no recognisable kind as a run file (whose reader names every key it misses).
 """
 
 from __future__ import annotations

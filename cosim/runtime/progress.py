@@ -1,7 +1,7 @@
 """Progress that fits where it is shown: a bar on a terminal, plain lines in a CI log.
 
 On a terminal (the stream is a TTY) a tqdm bar appears once the work takes longer than a second
-and is erased when it ends. Anywhere else (a CI job, a pipe, a file) nothing is redrawn: no
+(a run's bar is erased when the run ends, a suite's stays). Anywhere else (a CI job, a pipe, a file) nothing is redrawn: no
 ``\\r``, no escape codes; a long run prints one plain line every ``interval`` seconds (default 10,
 ``COSIM_PROGRESS_INTERVAL``), and a suite prints one line per finished run. A run that ends
 before the first interval prints nothing. ``--quiet`` turns every form off.

@@ -19,7 +19,13 @@ from typing import Any
 from cosim.description.run import Limits
 from cosim.runtime.guard import InterruptOnSignals
 from cosim.runtime.lock import OutputLock
-from cosim.validate.baseline import Baseline, BaselineWriter, RunComparison, worst_excess
+from cosim.validate.baseline import (
+    Baseline,
+    BaselineError,
+    BaselineWriter,
+    RunComparison,
+    worst_excess,
+)
 from cosim.validate.criteria import evaluate
 from cosim.validate.execute import (
     DaskCluster,
@@ -115,6 +121,9 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
     folder that holds no baseline is a BaselineError before any run)."""
     started = time.perf_counter()
     suite = load_suite(path, overrides)
+    if baseline is not None and save_baseline is not None and Path(baseline).resolve() == Path(save_baseline).resolve():
+        raise BaselineError(f"--baseline and --save-baseline name the same folder {baseline}: each run would be "
+                            "compared with itself; save the new baseline elsewhere")
     reference = Baseline(baseline) if baseline is not None else None
     if limits is not None:
         def override(own: Limits) -> Limits:
@@ -161,15 +170,18 @@ class _Baselines:
     comparisons: dict[str, RunComparison] = field(default_factory=dict)
 
     def judge(self, suite: Suite, task: RunTask, outcome: RunOutcome, frame, wall: float) -> list[Verdict]:
+        if self.reference is None and self.writer is None:
+            return []
         if frame is not None and self.writer is not None:
-            self.writer.add(task, frame, outcome.metadata)
+            self.writer.add(task, frame, outcome.metadata)  # its signals are checked with the suite
         if self.reference is None:
             return []
         if frame is None:
             reason = f"{(outcome.error or {}).get('type', 'Error')}: {(outcome.error or {}).get('message', '')}"
             return [Verdict(task.label, task.digest, "baseline", "error", None, reason, wall)]
         comparison = self.reference.compare(task.label, task.digest, frame, suite.baseline.tolerance)
-        self.comparisons[task.label] = comparison
+        if comparison.status == "fail":  # kept for the report's overlay; a passing one needs no frame
+            self.comparisons[task.label] = comparison
         return [Verdict(task.label, task.digest, "baseline", comparison.status, worst_excess(comparison),
                         comparison.message, wall)]
 
@@ -296,8 +308,10 @@ def _outcome_line(outcome: RunOutcome, verdicts: list[Verdict] | None) -> str:
         return f"{outcome.status} ({(outcome.error or {}).get('type', 'error')}), {wall:.1f} s"
     if verdicts is None:
         return f"done, {wall:.1f} s"
-    bad = [v.criterion for v in verdicts if v.status != "pass"]
-    return (f"FAIL ({', '.join(bad)})" if bad else "pass") + f", {wall:.1f} s"
+    failed = [v.criterion for v in verdicts if v.status == "fail"]
+    errors = [v.criterion for v in verdicts if v.status == "error"]
+    words = ([f"FAIL ({', '.join(failed)})"] if failed else []) + ([f"ERROR ({', '.join(errors)})"] if errors else [])
+    return (" ".join(words) or "pass") + f", {wall:.1f} s"
 
 
 def _progress(total: int, label: str, enabled: bool):

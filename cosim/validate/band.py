@@ -10,8 +10,9 @@ three tolerances named and explicit:
 
       lower(t) = min_{|s - t| <= time} (y_ref(s) - tol(s)),   upper(t) = max_{|s - t| <= time} (y_ref(s) + tol(s))
 
-The reference is taken on the new run's time grid (linear interpolation, exact where the grids
-agree), the window on that grid (``time`` rounded to whole samples). A sample outside
+The reference is taken on the new run's time grid (sample by sample where the grids agree,
+repeated event times included; else by linear interpolation), the window in time on that grid
+(the samples within ``+-time``). A NaN matches a NaN and nothing else. A sample outside
 ``[lower, upper]`` is an outlier; the comparison reports, per signal, how many there are, the
 first and last time, and the largest distance outside the band.
 """
@@ -58,35 +59,62 @@ class SignalComparison:
         if self.passed:
             return f"{self.signal}: inside the band ({self.samples} samples)"
         span = f"at t = {self.first:g} s" if self.first == self.last else f"for t in [{self.first:g}, {self.last:g}] s"
-        return (f"{self.signal}: {self.outliers} of {self.samples} samples outside the band {span}, "
-                f"up to {self.worst:.4g} beyond it")
+        beyond = "with a NaN against a number" if math.isinf(self.worst) else f"up to {self.worst:.4g} beyond it"
+        return f"{self.signal}: {self.outliers} of {self.samples} samples outside the band {span}, {beyond}"
 
 
 def band(t: np.ndarray, y_ref: np.ndarray, tolerance: Tolerance) -> tuple[np.ndarray, np.ndarray]:
-    """``(lower, upper)`` of the band on the grid ``t`` around ``y_ref`` (given on ``t``)."""
-    from scipy.ndimage import maximum_filter1d, minimum_filter1d
-
+    """``(lower, upper)`` of the band on the grid ``t`` around ``y_ref`` (given on ``t``); the
+    time window is taken in time, so an irregular grid (fine steps around events, coarse ones
+    between) gets the same ``+-time`` everywhere."""
     width = tolerance.abs + tolerance.rel * np.abs(y_ref)
     lower, upper = y_ref - width, y_ref + width
     if tolerance.time > 0 and t.size > 1:
-        step = float(np.median(np.diff(t)))
-        half = int(round(tolerance.time / step)) if step > 0 else 0
-        if half > 0:
-            lower = minimum_filter1d(lower, 2 * half + 1, mode="nearest")
-            upper = maximum_filter1d(upper, 2 * half + 1, mode="nearest")
+        first = np.searchsorted(t, t - tolerance.time - 1e-12, side="left")
+        last = np.searchsorted(t, t + tolerance.time + 1e-12, side="right")  # exclusive
+        lower = _window_extreme(lower, first, last, np.fmin)
+        upper = _window_extreme(upper, first, last, np.fmax)
     return lower, upper
+
+
+def _window_extreme(values: np.ndarray, first: np.ndarray, last: np.ndarray, pick) -> np.ndarray:
+    """``pick`` (np.fmin / np.fmax: NaN-ignoring) over ``values[first[i]:last[i]]`` for every
+    ``i``, by a sparse table: O(n log n) for any window lengths."""
+    table = [values]
+    length = 1
+    while 2 * length <= int((last - first).max()):
+        previous = table[-1]
+        table.append(pick(previous[:-length], previous[length:]))
+        length *= 2
+    span = last - first
+    level = np.floor(np.log2(np.maximum(span, 1))).astype(int)
+    out = np.empty_like(values)
+    for j, row in enumerate(table):  # each sample's window = two overlapping blocks of 2^level
+        at = level == j
+        if at.any():
+            size = 1 << j
+            out[at] = pick(row[first[at]], row[last[at] - size])
+    return out
 
 
 def compare_signal(signal: str, t: np.ndarray, y: np.ndarray, t_ref: np.ndarray, y_ref: np.ndarray,
                    tolerance: Tolerance) -> SignalComparison:
-    """``y(t)`` against the band around ``y_ref(t_ref)``; the times both cover are compared."""
+    """``y(t)`` against the band around ``y_ref(t_ref)``; the times both cover are compared. On
+    the same grid the samples are compared one to one (repeated times of events included);
+    otherwise the reference is interpolated. A NaN matches a NaN; against a number it is out."""
     t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
     t_ref, y_ref = np.asarray(t_ref, dtype=float), np.asarray(y_ref, dtype=float)
-    inside = (t >= t_ref[0] - 1e-9) & (t <= t_ref[-1] + 1e-9)
-    t, y = t[inside], y[inside]
-    lower, upper = band(t, np.interp(t, t_ref, y_ref), tolerance)
-    distance = np.maximum(lower - y, y - upper)
-    distance = np.where(np.isnan(y), np.inf, distance)  # a NaN is never inside
+    if t.shape == t_ref.shape and np.array_equal(t, t_ref):
+        reference = y_ref
+    else:
+        inside = (t >= t_ref[0] - 1e-9) & (t <= t_ref[-1] + 1e-9)
+        t, y = t[inside], y[inside]
+        reference = np.interp(t, t_ref, y_ref)
+    lower, upper = band(t, reference, tolerance)
+    with np.errstate(invalid="ignore"):
+        distance = np.maximum(lower - y, y - upper)
+    both_nan = np.isnan(y) & np.isnan(reference)
+    distance = np.where(both_nan, 0.0, np.where(np.isnan(distance), np.inf, distance))
     out = distance > 0
     times = t[out]
     return SignalComparison(signal, int(t.size), int(out.sum()), float(times[0]) if times.size else None,

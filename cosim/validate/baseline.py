@@ -14,6 +14,7 @@ so).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 from dataclasses import dataclass, field
@@ -54,12 +55,15 @@ class BaselineError(CosimError):
 
 
 def slug(label: str) -> str:
-    """A file name for a run label (``a=1,b=x`` -> ``a=1,b=x``; other characters become ``_``)."""
-    return re.sub(r"[^A-Za-z0-9._=,+-]", "_", label)[:180] or "run"
+    """A file name for a run label: its readable characters (others become ``_``, at most 120)
+    and a hash of the whole label, so two labels never share a file."""
+    readable = re.sub(r"[^A-Za-z0-9._=,+-]", "_", label)[:120] or "run"
+    return f"{readable}-{hashlib.sha256(label.encode()).hexdigest()[:8]}"
 
 
 def signals_to_keep(criteria, spec: BaselineSpec, columns: list[str]) -> list[str]:
-    """The recorded columns a baseline keeps: the criteria's signals and the ``baseline`` list."""
+    """The recorded columns a baseline keeps: the criteria's signals and the ``baseline`` list
+    (CriterionError for a name that is not recorded or ambiguous)."""
     names: list[str] = []
     for criterion in criteria:
         for name in criterion.signals:
@@ -75,6 +79,9 @@ class BaselineWriter:
     def __init__(self, folder: Path | str, suite, versions: dict[str, str]):
         self.folder = Path(folder)
         (self.folder / "runs").mkdir(parents=True, exist_ok=True)
+        # an interrupted save must not leave an old index pointing at files this one rewrote:
+        # until close() the folder holds no baseline
+        (self.folder / INDEX).unlink(missing_ok=True)
         self.suite = suite
         self.index: dict[str, Any] = {
             "format": FORMAT, "suite": suite.name, "suite_file": str(suite.file), "versions": versions,
@@ -85,7 +92,9 @@ class BaselineWriter:
         keep = signals_to_keep([c for c in self.suite.criteria if c.applies_to(task.axes)], self.suite.baseline,
                                columns)
         name = f"runs/{slug(task.label)}.parquet"
-        frame[["time", *keep]].to_parquet(self.folder / name, index=False)
+        numeric = [c for c in keep if frame[c].dtype.kind in "fiub"]  # a String or Binary column has no band
+        frame[["time", *numeric]].to_parquet(self.folder / name, index=False)
+        keep = numeric
         self.index["runs"][task.label] = {
             "file": name, "digest": task.digest, "signals": keep, "rows": int(len(frame)),
             "stop": float(frame["time"].iloc[-1]) if len(frame) else None,
@@ -131,11 +140,20 @@ class Baseline:
                               note="" if digest == entry["digest"] else " (its inputs changed since the baseline)")
 
 
-def compare_frames(reference, frame, signals: list[str], tolerance: Tolerance, note: str = "") -> RunComparison:
-    """Every signal of ``frame`` against ``reference`` within the band, and the run's length."""
-    missing = [s for s in signals if s not in frame.columns]
-    if missing:
-        return RunComparison("error", f"not recorded now: {', '.join(missing)}", (), reference)
+def compare_frames(reference, frame, signals: list[str], tolerance: Tolerance, note: str = "",
+                   names: tuple[str, str] = ("the baseline", "this run")) -> RunComparison:
+    """Every signal of ``frame`` against ``reference`` within the band, and the run's length;
+    ``names``: how messages call the two (``cosim diff``: A and B)."""
+    for data, name in ((reference, names[0]), (frame, names[1])):
+        if "time" not in data.columns:
+            return RunComparison("error", f"{name} has no 'time' column", (), reference, tolerance)
+        missing = [s for s in signals if s not in data.columns]
+        if missing:
+            return RunComparison("error", f"not in {name}: {', '.join(missing)}", (), reference, tolerance)
+        text = [s for s in signals if data[s].dtype.kind not in "fiub"]
+        if text:
+            return RunComparison("error", f"not numeric in {name} (no band for text): {', '.join(text)}", (),
+                                 reference, tolerance)
     t, t_ref = frame["time"].to_numpy(dtype=float), reference["time"].to_numpy(dtype=float)
     if t.size == 0 or t_ref.size == 0:
         return RunComparison("error", "no rows to compare", (), reference)
@@ -144,12 +162,12 @@ def compare_frames(reference, frame, signals: list[str], tolerance: Tolerance, n
     problems = [r.describe() for r in results if not r.passed]
     ends = abs(t[-1] - t_ref[-1]) > max(tolerance.time, 1e-9)
     if ends:
-        problems.insert(0, f"the run ends at t = {t[-1]:g} s, its baseline at {t_ref[-1]:g} s")
+        problems.insert(0, f"{names[1]} ends at t = {t[-1]:g} s, {names[0]} at {t_ref[-1]:g} s")
     band = f"rel {tolerance.rel:g}, abs {tolerance.abs:g}, time {tolerance.time:g} s"
     if problems:
         return RunComparison("fail", "; ".join(problems) + f" (band: {band}){note}", results, reference, tolerance)
-    return RunComparison("pass", f"{len(signals)} signals inside the band ({band}){note}", results, reference,
-                         tolerance)
+    return RunComparison("pass", f"{len(signals)} signals inside the band ({band}){note}", results, None,
+                         tolerance)  # no frame kept: nothing to plot
 
 
 def worst_excess(comparison: RunComparison) -> float:

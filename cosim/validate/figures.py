@@ -80,7 +80,7 @@ def criteria_figure(frame, criteria: list[Criterion], verdicts: dict | None = No
         for colour, signal in zip(_COLOURS, signals):
             ax.plot(t, frame[signal].to_numpy(dtype=float), color=colour, linewidth=1.3,
                     label=signal + _unit_label([signal], units))
-        lo, hi = _window(ax, criterion, t)
+        lo, _ = _window(ax, criterion, t)
         expression = criterion.aggregate.signal
         function = criterion.aggregate.function
         if not isinstance(expression, SignalRef):

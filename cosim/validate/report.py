@@ -64,6 +64,9 @@ def write_junit(path: Path, suite_name: str, verdicts: list[Verdict], elapsed: f
         if v.status == "fail":
             ET.SubElement(case, "failure", message=v.message, type="CriterionViolated").text = (
                 f"run {v.run} (inputs {v.digest}): {v.criterion}: {v.message}")
+        elif v.status == "error" and v.criterion == "baseline":
+            ET.SubElement(case, "error", message=v.message, type="BaselineError").text = (
+                f"run {v.run} (inputs {v.digest}): no comparison with its baseline: {v.message}")
         elif v.status == "error":
             ET.SubElement(case, "error", message=v.message, type="RunError").text = (
                 f"run {v.run} (inputs {v.digest}) did not complete: {v.message}")
@@ -148,7 +151,7 @@ def write_html(path: Path, markdown: str, suite_name: str, criteria: tuple[Crite
     parts.append("</table>")
     for run, row in runs.items():
         failed = [by_name[n] for n, v in row.items() if v.status == "fail" and n in by_name]
-        errors = [v for v in row.values() if v.status == "error"]
+        errors = [v for v in row.values() if v.status == "error" and v.criterion != "baseline"]  # the run's own
         comparison = (baselines or {}).get(run)
         off_baseline = comparison is not None and comparison.status == "fail"
         if not failed and not errors and not off_baseline:

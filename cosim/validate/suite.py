@@ -54,7 +54,7 @@ from cosim.participants.fmu_archive import sha256_of
 from cosim.scenario.run_file import parse_run_text, read_limits
 from cosim.validate.band import Tolerance
 from cosim.validate.baseline import BaselineSpec
-from cosim.validate.criteria import Criterion, CriterionError, parse_criterion
+from cosim.validate.criteria import Criterion, CriterionError, parse_criterion, resolve_signal
 
 _VARIANT_KEYS = ("label", "set", "fmu", "connect", "run")
 MAX_RUNS = 100_000  # a suite of more runs needs confirm_large: true
@@ -530,6 +530,7 @@ def check_task(suite: Suite, task: RunTask) -> list[Problem]:
     """The problems of one run of the suite: it is built (no stepping) and the criteria's signals
     are checked against what it records."""
     from cosim.errors import CosimError
+    from cosim.runner import signal_types
     from cosim.system.build import build_system
     from cosim.validate.criteria import check_signals
 
@@ -556,6 +557,16 @@ def check_task(suite: Suite, task: RunTask) -> list[Problem]:
         return problems
     columns = ["time", *system.recorded]
     stop = system.spec.time.stop
+    for name in suite.baseline.signals:  # the suite's baseline: signals, as the criteria's
+        try:
+            column = resolve_signal(name, columns)
+        except CriterionError as exc:
+            problems.append(Problem(suite_file, None, f"{where}: baseline.signals", str(exc)))
+            continue
+        vtype = signal_types(system).get(column)
+        if vtype in ("String", "Binary"):
+            problems.append(Problem(suite_file, None, f"{where}: baseline.signals",
+                                    f"'{column}' is a {vtype}: a baseline band needs a number"))
     for criterion in suite.criteria:
         if not criterion.applies_to(task.axes):
             continue

@@ -74,8 +74,9 @@ def test_kind_is_optional_where_the_shape_is_unambiguous_and_checked_where_given
     assert "bad.yaml:1 kind: unknown kind 'rnu'; expected one of run, suite, comparison" in capsys.readouterr().err
     other = tmp_path / "other.yaml"
     other.write_text("colour: blue\n")
-    assert main(["check", str(other)]) == 1
-    assert "not a cosim document: expected 'kind: run | suite | comparison'" in capsys.readouterr().err
+    assert main(["check", str(other)]) == 1  # no kind recognisable: read as a run file, which says what it misses
+    err = capsys.readouterr().err
+    assert "missing required key 'time'" in err and "unknown key 'colour'" in err
 
 
 def test_every_example_says_its_kind():

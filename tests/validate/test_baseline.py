@@ -137,3 +137,40 @@ def test_cosim_diff_of_two_results_folders(built_fmus, tmp_path, capsys):
     assert "no results" in capsys.readouterr().err
     assert main(["diff", str(a), str(b), "--signals", "plant.vv"]) == 1
     assert "no recorded signal 'plant.vv'" in capsys.readouterr().err
+
+
+def test_the_band_on_irregular_grids_with_nans_and_repeated_times():
+    t = np.concatenate([np.arange(0.0, 1.0, 0.001), np.arange(1.0, 10.0 + 1e-9, 0.1)])  # fine, then coarse
+    step = np.where(t >= 5.0, 1.0, 0.0)
+    assert compare_signal("x", t, np.where(t >= 5.3, 1.0, 0.0), t, step, Tolerance(time=0.3)).passed
+    late = compare_signal("x", t, np.where(t >= 8.0, 1.0, 0.0), t, step, Tolerance(time=0.3))
+    assert not late.passed and (late.first, late.last) == pytest.approx((5.3, 7.9))  # +-0.3 s, also where coarse
+    both = np.where(t > 5, np.nan, step)
+    assert compare_signal("x", t, both, t, both, Tolerance()).passed  # NaN matches NaN
+    one = compare_signal("x", t, step, t, both, Tolerance())
+    assert not one.passed and "with a NaN against a number" in one.describe()
+    events = np.array([0.0, 1.0, 1.0, 2.0])  # a step recorded twice at t = 1: left and right limits
+    assert compare_signal("x", events, np.array([0.0, 0.0, 1.0, 1.0]), events, np.array([0.0, 0.0, 1.0, 1.0]),
+                          Tolerance()).passed
+
+
+def test_labels_never_share_a_file_and_a_baseline_is_not_its_own_reference(saved, tmp_path):
+    from cosim.validate.baseline import slug
+
+    assert slug("λ=1") != slug("μ=1") and slug("heavy car") != slug("heavy_car")
+    assert slug("a" * 300 + "1") != slug("a" * 300 + "2")
+    path, base = saved
+    with pytest.raises(BaselineError, match="name the same folder"):
+        run_suite(path, tmp_path / "x", workers=0, baseline=base, save_baseline=base)
+    assert (base / "baseline.json").is_file()  # refused before anything was written
+
+
+def test_the_baseline_signals_are_checked_before_any_run(built_fmus, tmp_path):
+    from cosim.errors import ConfigError
+
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    path = suite_file(tmp_path, MATRIX, CRITERIA)
+    path.write_text(path.read_text() + "baseline: {signals: [plant.vv]}\n")
+    with pytest.raises(ConfigError, match=r"baseline.signals: no recorded signal 'plant.vv'"):
+        run_suite(path, tmp_path / "out", workers=0, save_baseline=tmp_path / "b")
+    assert not (tmp_path / "b" / "baseline.json").exists()
