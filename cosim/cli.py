@@ -210,34 +210,9 @@ def _document_kind(file: str) -> str:
 
 def _check_other_kind(args: argparse.Namespace, kind: str) -> int:
     """``cosim check`` of a suite, a comparison or a plant definition: read and check it all."""
-    if kind == "suite":
-        from cosim.validate import check_suite, load_suite
+    from cosim.checks import check_document
 
-        suite = load_suite(args.file, _overrides(args.set))
-        check_suite(suite)  # every run built, every criterion's signals recorded
-        print(f"{args.file}: ok (suite '{suite.name}': {len(suite.runs)} runs built, {len(suite.criteria)} criteria "
-              f"checked against their signals)")
-    elif kind == "comparison":
-        from cosim.studies.compare import load_comparison
-        from cosim.system import load_system
-
-        comparison = load_comparison(args.file)
-        extra = _overrides(args.set)
-        for run in comparison.runs:
-            overrides = {p: dict(v) for p, v in run.overrides.items()}
-            for participant, values in extra.items():
-                overrides.setdefault(participant, {}).update(values)
-            load_system(run.run_file, overrides).algorithm()
-        print(f"{args.file}: ok (comparison '{comparison.name}': {len(comparison.runs)} runs built, "
-              f"reference '{comparison.reference}')")
-    else:  # a plant definition
-        from pathlib import Path
-
-        from cosim.fmubuild.reader import load_definition
-
-        definition = load_definition(Path(args.file))
-        print(f"{args.file}: ok (plant definition '{definition.name}': {len(definition.variables)} variables, "
-              f"FMI {', '.join(str(v) for v in definition.fmi_versions)})")
+    print(f"{args.file}: ok ({check_document(args.file, kind, _overrides(args.set))})")
     return 0
 
 
@@ -337,45 +312,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_diff(args: argparse.Namespace) -> int:
-    from cosim.errors import CosimError
-    from cosim.report.results import read_results
-    from cosim.validate.band import Tolerance
-    from cosim.validate.baseline import compare_frames
-    from cosim.validate.criteria import resolve_signal
+    from cosim.validate.diff import diff_results
 
-    try:
-        tolerance = Tolerance(args.rel, args.abs, args.time)
-    except ValueError as exc:
-        raise CosimError(str(exc)) from None
-    frames = []
-    for folder in (args.a, args.b):
-        try:
-            frames.append(read_results(folder))
-        except FileNotFoundError:
-            raise CosimError(f"{folder}: no results (results.csv or results.parquet) found") from None
-    a, b = frames
-    for frame, name in ((a, args.a), (b, args.b)):
-        if "time" not in frame.columns:
-            raise CosimError(f"{name}: no 'time' column (columns: {', '.join(map(str, frame.columns[:8]))})")
-    common = [c for c in a.columns if c in b.columns and c != "time" and a[c].dtype.kind in "fiub"
-              and b[c].dtype.kind in "fiub"]
-    try:
-        signals = [resolve_signal(s, list(a.columns)) for s in args.signals] if args.signals else common
-    except ValueError as exc:
-        raise CosimError(str(exc)) from None
-    if not signals:
-        raise CosimError(f"{args.a} and {args.b} have no numeric signal in common")
-    comparison = compare_frames(a, b, signals, tolerance, names=("A", "B"))
+    comparison, table = diff_results(args.a, args.b, args.signals, args.rel, args.abs, args.time, args.plot)
     if not args.quiet:
-        width = max(len(s.signal) for s in comparison.signals) if comparison.signals else 6
-        for s in comparison.signals:
-            where = "-" if s.passed else (f"{s.first:g}" if s.first == s.last else f"{s.first:g}..{s.last:g}")
-            print(f"{s.signal:<{width}}  {'ok' if s.passed else 'OUTSIDE':<7}  {s.outliers:>6} of {s.samples:<6} "
-                  f"t = {where:<14} {s.worst:.4g}")
-    if args.plot and comparison.status == "fail":
-        from cosim.validate.figures import baseline_figure
-
-        baseline_figure(b, comparison).savefig(args.plot, dpi=110)
+        print(table)
     if comparison.status != "pass":
         print(f"cosim diff: {comparison.message}", file=sys.stderr)
         return 1
