@@ -322,16 +322,17 @@ def check_signals(criterion: Criterion, columns: Sequence[str]) -> None:
 # -- evaluation ------------------------------------------------------------------------------
 
 
-def _evaluate_signal(node, data: Mapping[str, np.ndarray], columns: Sequence[str]) -> np.ndarray:
+def evaluate_signal(node, data: Mapping[str, np.ndarray], columns: Sequence[str]) -> np.ndarray:
+    """The signal expression ``node`` (an aggregate's argument) on the samples of ``data``."""
     if isinstance(node, Number):
         return np.asarray(node.value)
     if isinstance(node, SignalRef):
         return data[resolve_signal(node.name, columns)]
     if isinstance(node, Unary):
-        value = _evaluate_signal(node.operand, data, columns)
+        value = evaluate_signal(node.operand, data, columns)
         return np.abs(value) if node.op == "abs" else -value
-    left = _evaluate_signal(node.left, data, columns)
-    right = _evaluate_signal(node.right, data, columns)
+    left = evaluate_signal(node.left, data, columns)
+    right = evaluate_signal(node.right, data, columns)
     with np.errstate(divide="ignore", invalid="ignore"):
         return {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.true_divide}[node.op](left, right)
 
@@ -339,7 +340,7 @@ def _evaluate_signal(node, data: Mapping[str, np.ndarray], columns: Sequence[str
 def evaluate_aggregate(aggregate: Aggregate, t: np.ndarray, data: Mapping[str, np.ndarray],
                        columns: Sequence[str]) -> float:
     """The aggregate's value over samples ``t`` (the window) of ``data``."""
-    x = np.broadcast_to(_evaluate_signal(aggregate.signal, data, columns), t.shape).astype(float)
+    x = np.broadcast_to(evaluate_signal(aggregate.signal, data, columns), t.shape).astype(float)
     if x.size == 0:
         raise CriterionError("the evaluation window holds no samples")
     if not np.isfinite(x).all():

@@ -18,7 +18,7 @@ import textwrap
 
 import numpy as np
 
-from cosim.validate.criteria import Criterion, SignalRef, _evaluate_signal, resolve_signal
+from cosim.validate.criteria import Criterion, SignalRef, evaluate_signal, resolve_signal
 
 #: aggregates whose bound is a value of the expression (a horizontal line)
 _VALUE_BOUNDS = ("max", "min", "final", "mean", "rms", "min_clearance")
@@ -85,7 +85,7 @@ def criteria_figure(frame, criteria: list[Criterion], verdicts: dict | None = No
         function = criterion.aggregate.function
         if not isinstance(expression, SignalRef):
             data = {s: frame[s].to_numpy(dtype=float) for s in signals}
-            value = np.broadcast_to(_evaluate_signal(expression, data, columns), t.shape)
+            value = np.broadcast_to(evaluate_signal(expression, data, columns), t.shape)
             ax.plot(t, value, color="black", linestyle="--", linewidth=1.1, label=_expression_text(criterion))
         if function in _VALUE_BOUNDS:
             ax.axhline(criterion.bound, color="#D55E00", linewidth=1.2, linestyle=":",
