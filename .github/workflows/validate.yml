@@ -12,7 +12,7 @@ jobs:
     strategy:
       fail-fast: false
       matrix:
-        suite: [validate_longitudinal, validate_lateral]
+        suite: [validate_longitudinal, validate_lateral, validate_lateral_robust]
     steps:
       - uses: actions/checkout@v4
       - uses: actions/setup-python@v5
