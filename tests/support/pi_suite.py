@@ -4,16 +4,18 @@ suite and baseline tests: the base run file, a suite file writer, a 2 x 2 matrix
 import textwrap
 
 
-def base_run(tmp_path, fmu, stop=20.0):
-    path = tmp_path / "base.yaml"
+def base_run(tmp_path, fmu, stop=20.0, step=0.1, step_at=2.0, name="base"):
+    """The PI loop's run file ``tmp_path/NAME.yaml``: the reference steps from 15 to 20 m/s at
+    ``step_at`` [s]; the controller samples at the communication step ``step`` [s]."""
+    path = tmp_path / f"{name}.yaml"
     path.write_text(textwrap.dedent(f"""\
-        time: {{stop: {stop}, step: 0.1}}
+        time: {{stop: {stop}, step: {step}}}
         participants:
           plant: {{fmu: "{fmu}", role: longitudinal_plant, parameters: {{v0: 15.0}}}}
-          ctrl: {{controller: pi_speed}}
+          ctrl: {{controller: pi_speed, parameters: {{sample_period: {step}}}}}
           road:
             source:
-              v_ref: {{profile: step, times: [0, 2], values: [15, 20], unit: m/s}}
+              v_ref: {{profile: step, times: [0, {step_at}], values: [15, 20], unit: m/s}}
               theta: {{profile: constant, value: 0.0, unit: rad}}
               s: {{profile: constant, value: 0.1, unit: "1"}}
         connections:

@@ -2,7 +2,6 @@
 value and time, and `cosim diff` for two results folders (the real FMUs and controllers run)."""
 
 import json
-import textwrap
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -96,26 +95,7 @@ def test_the_band_widens_in_time_so_a_shifted_event_passes():
 
 
 def _step_run(tmp_path, fmu, name, step_at):
-    path = tmp_path / f"{name}.yaml"
-    path.write_text(textwrap.dedent(f"""\
-        time: {{stop: 10.0, step: 0.01}}
-        participants:
-          plant: {{fmu: "{fmu}", parameters: {{v0: 15.0}}}}
-          ctrl: {{controller: pi_speed, parameters: {{sample_period: 0.01}}}}
-          road:
-            source:
-              v_ref: {{profile: step, times: [0, {step_at}], values: [15, 20], unit: m/s}}
-              theta: {{profile: constant, value: 0.0, unit: rad}}
-              s: {{profile: constant, value: 0.1, unit: "1"}}
-        connections:
-          - {{from: plant.v, to: ctrl.v}}
-          - {{from: road.v_ref, to: ctrl.v_ref}}
-          - {{from: road.theta, to: ctrl.theta}}
-          - {{from: ctrl.u, to: plant.u}}
-          - {{from: road.theta, to: plant.theta}}
-          - {{from: road.s, to: plant.s}}
-        record: [plant.v, road.v_ref, ctrl.u]
-        """))
+    path = base_run(tmp_path, fmu, stop=10.0, step=0.01, step_at=step_at, name=name)
     assert main(["run", str(path), "--out", str(tmp_path / name), "-q"]) == 0
     return tmp_path / name
 
