@@ -168,11 +168,13 @@ def _leave_last_words(task: RunTask, outcome: RunOutcome) -> None:
         tmp.replace(target)
 
 
-def _worker_started(mailbox: str, warm: tuple[str, ...] = ()) -> None:
-    """Initializer of every local worker: die with the suite's process, say who we are, and pay
-    the imports the runs need now (``warm``: module names), before the first run arrives."""
+def _worker_started(mailbox: str, warm: tuple[str, ...] = (), suite_pid: int | None = None) -> None:
+    """Initializer of every local worker: die with the suite's process (``suite_pid``, given by
+    the suite: a worker that starts after the suite died must not take its new parent for it),
+    say who we are, and pay the imports the runs need now (``warm``: module names), before the
+    first run arrives."""
     os.environ[MAILBOX_ENV] = mailbox
-    die_with_parent()
+    die_with_parent(suite_pid)
     (Path(mailbox) / f"worker-{os.getpid()}").touch()
     _warm_imports(warm)
 
@@ -240,7 +242,7 @@ class LocalWorkers:
     def new_pool(self) -> ProcessPoolExecutor:
         # spawn: a clean interpreter per worker, as on a Dask cluster (no inherited FMU state).
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_worker_started, initargs=(str(self.mailbox), self.warm))
+                                   initializer=_worker_started, initargs=(str(self.mailbox), self.warm, os.getpid()))
 
     def close(self, kill: bool = False) -> None:
         if kill:
@@ -255,14 +257,18 @@ class LocalWorkers:
         self.close(kill=exc[0] is not None)
 
 
-def die_with_parent() -> None:
-    """Make this process end when its parent does, however the parent ends (kill -9 included):
-    Linux' PR_SET_PDEATHSIG, and elsewhere a thread that watches the parent's pid."""
+def die_with_parent(parent: int | None = None) -> None:
+    """Make this process end when its parent (``parent``: its pid as the parent knows it; default
+    the current parent) does, however the parent ends (kill -9 included): Linux'
+    PR_SET_PDEATHSIG, and elsewhere a thread that watches the parent's pid. A parent that is
+    already gone ends this process at once."""
     import signal
     import sys
     import threading
 
-    parent = os.getppid()
+    parent = os.getppid() if parent is None else parent
+    if os.getppid() != parent:  # the parent died while this process was starting
+        os._exit(1)
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -287,8 +293,8 @@ def _crashed(task: RunTask, detail: str) -> RunOutcome:
                       {"type": "WorkerCrashed", "message": f"the worker process died during the run ({detail})"})
 
 
-def _alone_entry(task: RunTask, mailbox: str, connection) -> None:
-    _worker_started(mailbox)
+def _alone_entry(task: RunTask, mailbox: str, connection, suite_pid: int | None = None) -> None:
+    _worker_started(mailbox, suite_pid=suite_pid)
     connection.send(execute_task(task))
     connection.close()
 
@@ -298,7 +304,7 @@ def _run_alone(task: RunTask, mailbox: Path, deadline: float | None) -> RunOutco
     (a timeout), or how the process died (the signal or exit code)."""
     context = multiprocessing.get_context("spawn")
     receiver, sender = context.Pipe(duplex=False)
-    process = context.Process(target=_alone_entry, args=(task, str(mailbox), sender), daemon=True)
+    process = context.Process(target=_alone_entry, args=(task, str(mailbox), sender, os.getpid()), daemon=True)
     process.start()
     sender.close()
     outcome, killed = None, False
