@@ -393,6 +393,7 @@ class LateralMPC:
         self._qpdef = LateralQP(c.N, c.Nc, weights, c.w_ddelta, c.w_delta, c.slack_weight, c.slack_weight_linear)
         self._obstacle = c.obstacle
         self._car = (r["car_length"], r["car_width"])
+        self._nominal_stiffness = (r["Cf"], r["Cr"])  # [N/rad per tyre], the model's without adaptation
         self._reference = LateralReference(c.road, r["car_width"], c.scenario, c.lane_change, self._obstacle,
                                            c.transition, r["min_clearance"], c.boundary_margin)
         op = self._operating_point(c.vx_lin)
@@ -516,11 +517,11 @@ class LateralMPC:
         return u
 
     def _stiffness_outputs(self, stiffness: tuple[float, float]) -> dict[str, float]:
-        v = self.config.vehicle
+        Cf, Cr = self._nominal_stiffness
         if self._adaptation is None:
-            return {"Cf_model": v.Cf, "Cr_model": v.Cr, "Cf_est": v.Cf, "Cr_est": v.Cr, "stiffness_trusted": 0.0}
+            return {"Cf_model": Cf, "Cr_model": Cr, "Cf_est": Cf, "Cr_est": Cr, "stiffness_trusted": 0.0}
         Cf_est, Cr_est = self._adaptation.estimator.stiffness
-        return {"Cf_model": v.Cf * stiffness[0], "Cr_model": v.Cr * stiffness[1], "Cf_est": Cf_est, "Cr_est": Cr_est,
+        return {"Cf_model": Cf * stiffness[0], "Cr_model": Cr * stiffness[1], "Cf_est": Cf_est, "Cr_est": Cr_est,
                 "stiffness_trusted": float(self._adaptation.adopted)}
 
     def _estimate(self, op: _OperatingPoint, Y, ydot, psi, psidot, u: float) -> np.ndarray:
