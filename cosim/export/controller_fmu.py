@@ -30,6 +30,7 @@ import sys
 import tempfile
 import types
 import typing
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -203,7 +204,9 @@ def build_controller_fmu(name: str, out: Path | str, parameters: Mapping[str, An
         config = tmp_dir / "controller.json"
         config.write_text(json.dumps(interface.to_json(), indent=1), encoding="utf-8")
         out.parent.mkdir(parents=True, exist_ok=True)
-        return _pythonfmu_build(FmuBuilder, script, out, [config])
+        _pythonfmu_build(FmuBuilder, script, out, [config])
+    _annotate_sampled(out)
+    return out
 
 
 def _pythonfmu_build(builder, script: Path, out: Path, project_files: list[Path]) -> Path:
@@ -223,6 +226,36 @@ def _pythonfmu_build(builder, script: Path, out: Path, project_files: list[Path]
     if built.resolve() != out.resolve():
         shutil.move(built, out)
     return out
+
+
+def _annotate_sampled(fmu: Path) -> None:
+    """Add cosim's annotation of a sampled controller (its outputs after doStep(t_k, h) are the
+    command computed at t_k; cosim.fmubuild.modeldescription writes the same for the native
+    export) to the modelDescription.xml of the FMU pythonfmu built: FMI 2.0's VendorAnnotations,
+    before ModelVariables as the schema orders it."""
+    from lxml import etree
+
+    from cosim.fmubuild.modeldescription import (
+        ANNOTATION_TOOL,
+        SAMPLED_OUTPUTS,
+        SAMPLED_OUTPUTS_TEXT,
+    )
+
+    with zipfile.ZipFile(fmu) as archive:
+        members = [(info, archive.read(info)) for info in archive.infolist()]
+    for i, (info, data) in enumerate(members):
+        if info.filename == "modelDescription.xml":
+            root = etree.fromstring(data, etree.XMLParser(resolve_entities=False, no_network=True))
+            vendor = root.find("VendorAnnotations")
+            if vendor is None:
+                vendor = etree.Element("VendorAnnotations")
+                root.find("ModelVariables").addprevious(vendor)
+            tool = etree.SubElement(vendor, "Tool", name=ANNOTATION_TOOL)
+            etree.SubElement(tool, SAMPLED_OUTPUTS, description=SAMPLED_OUTPUTS_TEXT)
+            members[i] = (info, etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
+        for info, data in members:
+            archive.writestr(info, data)
 
 
 def parse_assignments(items) -> dict[str, Any]:

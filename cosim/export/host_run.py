@@ -3,7 +3,8 @@
 :func:`run_in_host` writes the host's plan from a built system (the same participants, start
 values, connections with their scale and offset, and recorded Real outputs as ``cosim run``
 uses), unpacks each FMU, runs the host (natively, under qemu-aarch64 or under wine) and reads
-its CSV back as a DataFrame with cosim's column names. The host is a Jacobi master, so its
+its CSV back as a DataFrame with cosim's column names, in cosim's recording convention (a sampled
+controller's command in the row of the time it was computed). The host is a Jacobi master, so its
 reference in cosim is ``algorithm: jacobi``; every participant must be an FMI 2.0 Co-Simulation
 FMU stepping at T_s, and every connection Real to Real without a value map (anything else is
 refused by name).
@@ -122,4 +123,17 @@ def run_in_host(system, platform: str = "native", source_dir: Path | None = None
         if done.returncode != 0:
             raise HostRunError(f"the C host ({target[0].name}) failed with exit code {done.returncode}: "
                                f"{done.stderr.strip()[-2000:]}")
-        return pd.read_csv(out)
+        frame = pd.read_csv(out)
+    return _decisions_in_their_rows(frame, system, plan.columns)
+
+
+def _decisions_in_their_rows(frame: pd.DataFrame, system, columns: list[str]) -> pd.DataFrame:
+    """cosim's recording convention (docs/orchestrator.md, "Recording"): the host records every
+    output after each step; the command a sampled controller FMU computed at t_k comes with the
+    row of t_{k+1} and moves to the row of t_k (the last row keeps its own)."""
+    sampled = [c for c in columns if c.rsplit(".", 1)[0] in system.participants
+               and getattr(system.participants[c.rsplit(".", 1)[0]], "sampled_outputs", False)
+               and not c.endswith(".doStep_seconds")]
+    if sampled and len(frame) > 1:
+        frame.loc[: len(frame) - 2, sampled] = frame[sampled].iloc[1:].to_numpy()
+    return frame

@@ -121,6 +121,9 @@ class ModelDefinition:
     release_hook: bool = False  # model_release at fmiFreeInstance (model.h)
     fmu_state: bool = True  # canGetAndSetFMUstate / canSerializeFMUstate
     once_per_process: bool = False  # canBeInstantiatedOnlyOncePerProcess
+    # A sampled controller: the outputs after doStep(t_k, h) are the command computed from the
+    # inputs at t_k, held over [t_k, t_k + h); written as a cosim vendor annotation (SAMPLED_OUTPUTS).
+    sampled_outputs: bool = False
 
     @property
     def model_exchange(self) -> bool:
@@ -191,7 +194,10 @@ class ModelDefinition:
     @property
     def instantiation_token(self) -> str:
         """A GUID derived from a hash of the definition: it changes whenever the interface does."""
-        canonical = json.dumps(asdict(self) | {"source": ""}, sort_keys=True, default=str)
+        fields = asdict(self) | {"source": ""}
+        if not self.sampled_outputs:
+            del fields["sampled_outputs"]  # (the tokens of the FMUs built before the key existed stay)
+        canonical = json.dumps(fields, sort_keys=True, default=str)
         digest = hashlib.sha256(canonical.encode("utf-8")).digest()
         return "{" + str(uuid.UUID(bytes=digest[:16], version=4)) + "}"
 

@@ -15,6 +15,13 @@ from cosim.fmubuild.definition import ModelDefinition, Variable
 from cosim.fmubuild.units import UNITS
 
 GENERATION_TOOL = "cosim.fmubuild"
+# The vendor annotation of a sampled controller (model.yaml ``sampled_outputs: true``): its outputs
+# after doStep(t_k, h) are the command computed from the inputs at t_k. cosim's recorder then
+# shows them in the row of t_k (docs/orchestrator.md); cosim.participants.fmu_archive reads it.
+ANNOTATION_TOOL = "cosim"
+SAMPLED_OUTPUTS = "SampledOutputs"
+SAMPLED_OUTPUTS_TEXT = ("the outputs after doStep(t, h) are computed from the inputs at t and hold on [t, t + h) "
+                        "(a sampled controller)")
 
 LOG_CATEGORIES = (
     ("logEvents", "Life-cycle events: instantiation, mode changes, FMU state restore"),
@@ -161,6 +168,9 @@ def fmi2_model_description(d: ModelDefinition, sources: list[str]) -> str:
         for name in sources:
             ET.SubElement(files, "File", name=name)
     _header(root, d, 2)
+    if d.sampled_outputs:
+        tool = ET.SubElement(ET.SubElement(root, "VendorAnnotations"), "Tool", name=ANNOTATION_TOOL)
+        ET.SubElement(tool, SAMPLED_OUTPUTS, description=SAMPLED_OUTPUTS_TEXT)
     mv = ET.SubElement(root, "ModelVariables")
     for v in variables:
         sv = ET.SubElement(mv, "ScalarVariable", _attrs(
@@ -234,6 +244,9 @@ def fmi3_model_description(d: ModelDefinition) -> str:
     unknowns("InitialUnknown", d.initial_unknowns, d.initial_dependencies)
     for name in d.event_indicators:
         ET.SubElement(ms, "EventIndicator", valueReference=str(vr[name]))
+    if d.sampled_outputs:
+        annotation = ET.SubElement(ET.SubElement(root, "Annotations"), "Annotation", type=ANNOTATION_TOOL)
+        ET.SubElement(annotation, SAMPLED_OUTPUTS, description=SAMPLED_OUTPUTS_TEXT)
     return _tostring(root)
 
 

@@ -39,7 +39,7 @@ _VARIABLE_KEYS = {
 }
 _TOP_KEYS = {"name", "description", "kind", "integrator", "default_experiment", "validate_hook", "check_hook",
              "variables", "interfaces", "enumerations", "event_indicators", "event_update_hook", "fmi_versions",
-             "fault_hook", "release_hook", "fmu_state", "once_per_process"}
+             "fault_hook", "release_hook", "fmu_state", "once_per_process", "sampled_outputs"}
 _NAME = re.compile(r"^(?:der\([A-Za-z_][A-Za-z0-9_]*\)|[A-Za-z_][A-Za-z0-9_]*)$")
 # Names that cannot be C struct fields (variables.h): C99 keywords and the framework's macros.
 _C_RESERVED = frozenset("""
@@ -146,6 +146,7 @@ def _parse(data: Any, problems: list[str]) -> ModelDefinition | None:
         release_hook=bool(data.get("release_hook", False)),
         fmu_state=bool(data.get("fmu_state", True)),
         once_per_process=bool(data.get("once_per_process", False)),
+        sampled_outputs=bool(data.get("sampled_outputs", False)),
         fmi_versions=versions,
     )
 

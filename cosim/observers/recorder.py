@@ -7,6 +7,14 @@ chunk is handed to the sinks as a :class:`Block`, and the partial last chunk whe
 (successfully or not). :meth:`Recorder.frame` returns every row as a pandas DataFrame with a
 ``time`` column and one column per signal, each of its type's dtype.
 
+Rows mean "the values at this time": the row at ``t_k`` holds every output valid from ``t_k`` on,
+a plant's (or source's) outputs at ``t_k`` and a sampled controller's command computed at ``t_k``
+and held over ``[t_k, t_{k+1})``, the first row included (:func:`sampled_participants`). Such a
+command is published after the controller's step from ``t_k``, with the plant values of
+``t_{k+1}``: the recorder keeps the newest row back until the next one brings its command and
+moves those columns one row earlier. The row at the stop time, where nothing is decided, repeats
+the last command.
+
 Memory stays flat however long the run: with a ``memory_budget`` (the runner sets
 :data:`MEMORY_BUDGET` when results go to files) the chunks written out are kept in memory only
 while they fit in it; past it they are dropped (:attr:`Recorder.spilled`) and whoever needs every
@@ -56,6 +64,16 @@ class Block:
                 for i in range(len(real_rows))]
 
 
+def sampled_participants(algorithm) -> set[str]:
+    """The participants whose outputs the recorder moves one row earlier: sampled controllers
+    (``sampled_outputs``: cosim's controllers, and FMUs with cosim's annotation) whose command
+    computed in the step from t_k is published after that step. A sampled FMU stepped every n T_s
+    (n > 1) publishes at t_k + n T_s (FMI's rule) and is recorded there."""
+    decimation = getattr(algorithm, "decimation", {})
+    return {name for name, p in algorithm.participants.items() if getattr(p, "sampled_outputs", False)
+            and (getattr(p, "outputs_computed_in_step", False) or decimation.get(name, 1) == 1)}
+
+
 class Recorder:
     """Records ``time`` and the given ``participant.variable`` outputs after every step.
 
@@ -92,6 +110,15 @@ class Recorder:
         self._chunk = np.empty((chunk_rows, n_real))
         self._value_chunk: list[list] = [[] for _ in range(n_value)]
         self._fill = 0
+        # Columns of sampled controllers: the row at t_k shows the command computed at t_k, i.e.
+        # the value published after the step that starts at t_k (one row later); the other
+        # columns (plant states, sources) are taken at t_k.
+        sampled = sampled_participants(algorithm)
+        shifted = [j for j, column in enumerate(self.columns)
+                   if column != "time" and split_signal(self._sources_of[column], algorithm.names)[0] in sampled]
+        self._shift_real = [self.layout[j][1] for j in shifted if self.layout[j][0] == "real"]
+        self._shift_value = [self.layout[j][1] for j in shifted if self.layout[j][0] == "value"]
+        self._held: tuple[np.ndarray, list] | None = None  # the last row, until the next one gives its sampled values
         self._sources: list[tuple[np.ndarray, int]] = []
         self._value_sources: list[tuple[list, int]] = []
         self.rows = 0
@@ -151,15 +178,38 @@ class Recorder:
         if self._fill == self.chunk_rows:
             self._flush()
 
-    def _flush(self) -> None:
-        if self._fill == 0:
+    def _shifted(self, final: bool) -> tuple[np.ndarray, list[list]]:
+        """The chunk's rows with the sampled columns moved one row earlier: ``[held] + chunk``
+        minus its last row, which is held for the next chunk (``final``: emitted as it is)."""
+        real = self._chunk[: self._fill].copy()
+        values = self._value_chunk
+        if not self._shift_real and not self._shift_value:
+            return real, values
+        if self._held is not None:
+            real = np.concatenate([self._held[0][None, :], real])
+            values = [[held, *column] for held, column in zip(self._held[1], values)]
+        if len(real) > 1:
+            real[:-1, self._shift_real] = real[1:, self._shift_real]
+            for j in self._shift_value:
+                values[j][:-1] = values[j][1:]
+        if final:
+            self._held = None
+            return real, values
+        self._held = (real[-1].copy(), [column[-1] for column in values])
+        return real[:-1], [column[:-1] for column in values]
+
+    def _flush(self, final: bool = False) -> None:
+        if self._fill == 0 and not (final and self._held is not None):
             return
         first = None
         with shielded():  # an interrupt waits until every sink has the chunk
-            block = Block(self._chunk[: self._fill].copy(), self._value_chunk, self.layout)
-            self._value_chunk = [[] for _ in self._value_chunk]
-            self._keep(block)
+            real, values = self._shifted(final)
             self._fill = 0
+            self._value_chunk = [[] for _ in self._value_chunk]
+            if not len(real):
+                return
+            block = Block(real, values, self.layout)
+            self._keep(block)
             for sink in self.sinks:  # every sink gets the chunk, even if another one fails
                 try:
                     sink.write(block)
@@ -191,7 +241,7 @@ class Recorder:
         from another thread); raises the first write error after closing them all."""
         first = None
         try:
-            self._flush()
+            self._flush(final=True)
         except Exception as exc:
             first = exc
         for sink in self.sinks:
@@ -206,8 +256,12 @@ class Recorder:
         if self.spilled:
             raise RowsOnDiskError(f"the {self.rows} rows outgrew the recorder's memory budget of "
                                   f"{self.memory_budget} bytes; read them from the result files")
-        pending = [Block(self._chunk[: self._fill], self._value_chunk, self.layout)] if self._fill else []
-        return self._chunks + pending
+        if not self._fill and self._held is None:
+            return list(self._chunks)
+        saved = (self._chunk[: self._fill].copy(), [list(c) for c in self._value_chunk], self._held)
+        real, values = self._shifted(final=True)  # as if the run ended here; then restored
+        self._chunk[: len(saved[0])], self._value_chunk, self._held = saved[0], saved[1], saved[2]
+        return self._chunks + [Block(real, values, self.layout)]
 
     def array(self) -> np.ndarray:
         """All rows recorded so far (flushed and pending) of the Real columns as one array."""

@@ -24,6 +24,7 @@ class ControllerParticipant:
     """Wraps an object following :class:`controllers.base.Controller`."""
 
     outputs_computed_in_step = True  # u_k computed in the step from t_k holds on [t_k, t_k+1)
+    sampled_outputs = True  # recorded in the row of t_k (docs/orchestrator.md, "Recording")
 
     def __init__(self, name: str, controller, registered_name: str = ""):
         self.name = name

@@ -182,6 +182,12 @@ class FMUParticipant:
                            f"'interface: model-exchange' (cosim then integrates it)")
 
     @property
+    def sampled_outputs(self) -> bool:
+        """A sampled controller by cosim's annotation: its outputs after doStep(t_k, h) are computed
+        from the inputs at t_k, and the recorder shows them in the row of t_k."""
+        return self.info.sampled_outputs
+
+    @property
     def fmi_version(self) -> int:
         return self.info.fmi_version
 

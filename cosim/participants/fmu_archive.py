@@ -64,6 +64,7 @@ class FMUInfo:
     continuous_states: int = 0
     needs_completed_integrator_step: bool = True
     can_handle_variable_step: bool = True
+    sampled_outputs: bool = False  # cosim's annotation of a sampled controller (recorded in the row of t_k)
     instantiate_once_per_process: bool = False
     unsupported: tuple[str, ...] = ()  # features cosim refuses, each with the reason
     binary_problems: dict[str, str] = field(default_factory=dict)  # interface -> why it cannot run here
@@ -303,7 +304,7 @@ def read_fmu_info(path: Path | str) -> FMUInfo:
     return info if info.path == path else replace(info, path=path)
 
 
-def _check_root(path: Path) -> None:
+def _check_root(path: Path):
     """FMUError unless modelDescription.xml is well-formed XML whose root is fmiModelDescription
     with an fmiVersion of 1.0, 2.0 or 3.x (what fmpy needs before it can say anything useful)."""
     from lxml import etree
@@ -323,13 +324,24 @@ def _check_root(path: Path) -> None:
         raise FMUError(f"invalid modelDescription.xml in {path}: no fmiVersion attribute")
     if not (version in ("1.0", "2.0") or version.startswith("3.")):
         raise FMUError(f"{path}: FMI {version!r} is not supported (FMI 1.0, 2.0 and 3.0 are)")
+    return root
+
+
+def _sampled_outputs(root) -> bool:
+    """Does the model description carry cosim's annotation of a sampled controller (written by
+    cosim.fmubuild.modeldescription and the controller export): outputs after doStep(t_k, h)
+    computed from the inputs at t_k? FMI 2: VendorAnnotations/Tool[@name=cosim]; FMI 3:
+    Annotations/Annotation[@type=cosim]."""
+    found = root.xpath("VendorAnnotations/Tool[@name='cosim']/SampledOutputs"
+                       " | Annotations/Annotation[@type='cosim']/SampledOutputs")
+    return bool(found)
 
 
 def _read_fmu_info(path: Path) -> FMUInfo:
     import fmpy
     from fmpy.validation import validate_model_description
 
-    _check_root(path)
+    root = _check_root(path)
     try:
         md = fmpy.read_model_description(str(path), validate=False)
     except (AttributeError, TypeError, KeyError, IndexError) as exc:  # fmpy tripped over missing parts
@@ -396,6 +408,7 @@ def _read_fmu_info(path: Path) -> FMUInfo:
         continuous_states=int(md.numberOfContinuousStates or 0),
         needs_completed_integrator_step=bool(getattr(me, "needsCompletedIntegratorStep", True)) if me else True,
         can_handle_variable_step=bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)) if cs else True,
+        sampled_outputs=_sampled_outputs(root),
         instantiate_once_per_process=bool(getattr(interface, "canBeInstantiatedOnlyOncePerProcess", False)),
         unsupported=_unsupported(md, fmi_version, model_variables),
         binary_problems=binary_problems(path, fmi_version, {

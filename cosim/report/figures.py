@@ -1,9 +1,8 @@
 """Figures that compare runs, one layout per kind of study (used by ``cosim compare``).
 
 Controller telemetry (commands, weights, cost) is drawn at the time the controller decided it:
-the recorder's row at ``t_{k+1}`` holds the command computed at ``t_k`` and held over
-``[t_k, t_{k+1})`` (docs/orchestrator.md), so those signals are shifted back one row and drawn as
-steps. Plant outputs are drawn as recorded.
+the recorder's row at ``t_k`` holds the command computed at ``t_k`` and held over ``[t_k,
+t_{k+1})`` (docs/orchestrator.md); drawn as steps. Plant outputs are drawn as recorded.
 """
 
 from __future__ import annotations
@@ -18,7 +17,7 @@ def _decided(frame, column: str, every: int = 1) -> tuple[np.ndarray, np.ndarray
     """(t_k, value decided at t_k) for a controller output column; ``every``: the controller's
     step multiple (its samples are every ``every``-th row)."""
     t, values = frame["time"].to_numpy(), frame[column].to_numpy()
-    return t[:-1:every], values[every::every]
+    return t[:-1:every], values[:-1:every]
 
 
 def _decimation(metadata: Mapping[str, Mapping] | None, label: str, name: str) -> int:
@@ -74,13 +73,13 @@ def longitudinal_figure(frames: Mapping[str, object], reference: str, target: Pa
     ref = frames[reference]
     tk = ref["time"].to_numpy()[:-1]
     for i, (color, dash) in zip(range(1, 5), zip(_PALETTE, _DASHES)):
-        ax_road.step(tk, ref[f"{controller}.W{i}"].to_numpy()[1:], where="post", color=color, dashes=dash,
+        ax_road.step(tk, ref[f"{controller}.W{i}"].to_numpy()[:-1], where="post", color=color, dashes=dash,
                      linewidth=1.4, label=f"W{i}")
     ax_road.set_ylim(0, max(0.6, float(np.nanmax([ref[f"{controller}.W{i}"].max() for i in range(1, 5)])) * 1.35))
     twin = ax_road.twinx()
-    twin.plot(tk, np.degrees(ref[f"{controller}.theta"].to_numpy()[1:]), color="0.45", linewidth=2.2, alpha=0.6,
+    twin.plot(tk, np.degrees(ref[f"{controller}.theta"].to_numpy()[:-1]), color="0.45", linewidth=2.2, alpha=0.6,
               label="grade [deg]")
-    twin.plot(tk, 10 * ref[f"{controller}.s"].to_numpy()[1:], color="0.1", linestyle=":", linewidth=1.4,
+    twin.plot(tk, 10 * ref[f"{controller}.s"].to_numpy()[:-1], color="0.1", linestyle=":", linewidth=1.4,
               label="slip x 10")
     twin.set_ylabel("grade [deg], slip x 10")
     lines = ax_road.get_legend_handles_labels()

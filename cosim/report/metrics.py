@@ -4,11 +4,12 @@ A run file asks for them with ``metrics: {kind: longitudinal}`` (or ``lateral``)
 naming the participants (``plant: plant``, ``controller: mpc``) and the time from which to
 count (``after: 5.0`` [s]).
 
-Sample alignment. The recorder's row at ``t_{k+1}`` holds what a controller computed at ``t_k``
-(docs/orchestrator.md). Controller telemetry (``u``, ``du``, ``J``, ``solve_time``...) is
-therefore read at the rows just after each controller sample, and a tracking error pairs the
-reference the controller used at ``t_k`` with the plant output it measured at ``t_k``, one row
-earlier. This counts each control decision exactly once.
+Sample alignment. The recorder's row at ``t_k`` holds what a controller computed at ``t_k``
+and the plant's outputs at ``t_k`` (docs/orchestrator.md). Controller telemetry (``u``, ``du``,
+``J``, ``solve_time``...) is read at the rows of the controller's samples, and a tracking error
+pairs the reference the controller used at ``t_k`` with the plant output it measured at ``t_k``,
+in the same row. The last row (the stop time, where no decision is made) is not counted: each
+control decision counts exactly once.
 """
 
 from __future__ import annotations
@@ -48,10 +49,9 @@ def _samples(frame, system, controller: str, after: float) -> tuple[np.ndarray, 
     """Row indices (into ``frame``) of controller outputs and of the measurements they used."""
     factor = system.decimation.get(controller, 1) if system is not None else 1
     times = frame["time"]
-    decided = np.arange(factor, len(times), factor)  # rows after each controller step
-    measured = decided - factor
-    keep = times[measured] >= after - 1e-9
-    return decided[keep], measured[keep]
+    rows = np.arange(0, len(times) - factor, factor)  # the controller's samples, the stop time excluded
+    keep = times[rows] >= after - 1e-9
+    return rows[keep], rows[keep]
 
 
 def _percentile(values: np.ndarray, q: float) -> float:

@@ -147,7 +147,7 @@ def test_controller_fmu_json_and_literal_parameters_and_held_samples(built_fmus,
                                  f'W: "[0.5, 0.2, 0.0, 0.3]", sample_period: 0.2}}}}', stop=30.0))
     _assert_same_outputs(native, packaged)
     u = packaged["mpc.u"].to_numpy()
-    assert np.all(u[1::2] == u[2::2])  # held over two communication steps
+    assert np.all(u[0:-1:2] == u[1::2])  # held over two communication steps: rows t_2k and t_2k+1
     assert np.all(packaged["mpc.W1"].to_numpy()[1:] == 0.5)
 
 

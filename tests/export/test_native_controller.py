@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from interop_reference import after_each_step
 from lxml import etree
 from project import ROOT, SCENARIOS, require_module, require_program
 
@@ -325,7 +326,7 @@ def _child(script: str, *args: str, tmp_path: Path) -> dict:
 def _compare(values: dict, reference: pd.DataFrame, shift: int = 0) -> None:
     for signal in ("mpc.u", "plant.v"):
         theirs = np.asarray(values[signal])
-        ours = reference[signal].to_numpy()[1:]  # cosim records t_0; the others after each step
+        ours = after_each_step(reference, signal, {"mpc"})  # the others read after each step
         assert len(theirs) == len(ours)
         error = np.abs(theirs - ours)
         assert error.max() <= U_TOLERANCE, (signal, float(error.max()))

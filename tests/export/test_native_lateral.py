@@ -10,6 +10,7 @@ import zipfile
 import numpy as np
 import pytest
 import yaml
+from interop_reference import after_each_step
 from lxml import etree
 from project import SCENARIOS, require_program
 
@@ -235,7 +236,7 @@ def test_libcosim_and_ecos_run_the_lateral_fmu_in_a_process_without_cosim(runs, 
     assert done.returncode == 0, done.stderr[-3000:]
     values = json.loads(out.read_text())
     for signal, tolerance in (("mpc.delta_cmd", DELTA_TOLERANCE), ("plant.Y", 1e-4)):
-        error = np.abs(np.asarray(values[signal]) - reference[signal].to_numpy()[1:])
+        error = np.abs(np.asarray(values[signal]) - after_each_step(reference, signal, {"mpc"}))
         assert error.max() <= tolerance, (importer, signal, float(error.max()))
 
 
@@ -333,5 +334,5 @@ def test_fmpy_runs_the_lateral_fmu_in_a_process_without_cosim(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     values = json.loads(out.read_text())
     for signal, tolerance in (("mpc.delta_cmd", DELTA_TOLERANCE), ("plant.Y", 1e-4)):
-        error = np.abs(np.asarray(values[signal]) - reference.frame[signal].to_numpy()[1:])
+        error = np.abs(np.asarray(values[signal]) - after_each_step(reference.frame, signal, {"mpc"}))
         assert error.max() <= tolerance, (signal, float(error.max()))

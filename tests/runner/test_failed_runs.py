@@ -88,7 +88,7 @@ def test_nan_fails_the_run_or_warns(built_fmus, tmp_path):
     path = write_run(tmp_path, built_fmus["VehicleLongitudinal"], "{nan_at: 2.0}", on_nan="warn")
     assert main(["run", str(path), "--out", str(tmp_path / "warn"), "-q"]) == 0
     frame = pd.read_csv(tmp_path / "warn" / "results.csv")
-    assert len(frame) == 1001 and frame["ctrl.u"].isna().sum() == 980
+    assert len(frame) == 1001 and frame["ctrl.u"].isna().sum() == 981  # the command computed at 2.0 on
 
 
 def write_faulty_run(tmp_path, fmu, params, on_nan="fail", stop=100.0):

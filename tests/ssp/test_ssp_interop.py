@@ -38,6 +38,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from interop_reference import after_each_step, sampled_names
 from project import SCENARIOS, require_module
 
 from cosim.runner import run_system
@@ -51,14 +52,17 @@ FEEDTHROUGH = ("plant.a",)  # read after the input transfer by Ecos (module docs
 
 
 def cosim_run(algorithm: str, yaml=SCENARIOS / "paper1_adaptive.yaml"):
-    result = run_system(build_system(replace(load_run(yaml), algorithm=algorithm)))
+    system = build_system(replace(load_run(yaml), algorithm=algorithm))
+    result = run_system(system)
     assert result.ok, result.error
+    result.sampled = sampled_names(system)
     return result
 
 
 def _after_each_step(result, signal_map, signal: str) -> np.ndarray:
-    # cosim records t_0 .. t_N; the importers are read after steps 1 .. N.
-    return result.frame[signal].to_numpy()[1:]
+    # cosim records t_0 .. t_N (a controller's command in the row it was computed); the importers
+    # are read after steps 1 .. N.
+    return after_each_step(result.frame, signal, result.sampled)
 
 
 def differences(external, reference, signal_map) -> dict[str, float]:
@@ -137,7 +141,7 @@ def test_controller_fmu_loop_built_with_the_ecos_api(paper1_ssp, references, tmp
                 sim.step()
                 v[k] = sim.get_real("plant::v")
             sim.terminate()
-    reference = references["jacobi"].frame["plant.v"].to_numpy()[1:]
+    reference = _after_each_step(references["jacobi"], None, "plant.v")
     assert np.abs(v - reference).max() <= ECOS_TOL * np.abs(reference).max()
 
 
@@ -203,10 +207,10 @@ def test_lateral_lane_change_in_importers_matches_cosim_jacobi(lane_change, impo
     run = (run_in_ecos if importer == "ecos" else run_in_libcosim)(
         report.path, [report.signal_map[s] for s in LATERAL_SIGNALS])
     for s in LATERAL_SIGNALS:
-        ref = references["jacobi"].frame[s].to_numpy()[1:]
+        ref = _after_each_step(references["jacobi"], report.signal_map, s)
         err = np.abs(run.values[report.signal_map[s]] - ref) / np.maximum(1.0, np.abs(ref))
         assert err.max() <= ECOS_TOL, (importer, s, float(err.max()))  # measured <= 6e-15
-    gs = np.abs(run.values["plant.Y"] - references["gauss-seidel"].frame["plant.Y"].to_numpy()[1:]).max()
+    gs = np.abs(run.values["plant.Y"] - _after_each_step(references["gauss-seidel"], report.signal_map, "plant.Y")).max()
     assert 1e-4 < gs < 0.05, gs  # the one-step delay: measured 7.0e-3 m
 
 
@@ -245,7 +249,7 @@ if LATERAL.exists():
             report.path, [report.signal_map[s] for s in signals])
         tolerance = ECOS_TOL if importer == "ecos" else LIBCOSIM_TOL
         for s in signals:
-            ref = reference.frame[s].to_numpy()[1:]
+            ref = _after_each_step(reference, report.signal_map, s)
             err = np.abs(run.values[report.signal_map[s]] - ref) / np.maximum(1.0, np.abs(ref))
             assert err.max() <= tolerance, (s, float(err.max()))
 
@@ -276,7 +280,7 @@ if __name__ == "__main__":  # pragma: no cover - prints the round-trip table of 
     print("paper 2, lateral MPC, small car lane change at 1 m/s, 200 steps of 0.1 s")
     for run in (run_in_ecos(report.path, signals), run_in_libcosim(report.path, signals)):
         for algorithm, ref in refs.items():
-            diffs = {s: float(np.abs(run.values[report.signal_map[s]] - ref.frame[s].to_numpy()[1:]).max())
+            diffs = {s: float(np.abs(run.values[report.signal_map[s]] - _after_each_step(ref, report.signal_map, s)).max())
                      for s in LATERAL_SIGNALS}
             print(f"{run.importer:9s} vs cosim {algorithm:12s}", "  ".join(f"{k} {v:.1e}" for k, v in diffs.items()))
     report = export_ssp(LATERAL, folder / "paper2_lane_change_1ms.ssp")
@@ -286,6 +290,6 @@ if __name__ == "__main__":  # pragma: no cover - prints the round-trip table of 
     for run in (run_in_ecos(report.path, [report.signal_map[s] for s in names]),
                 run_in_libcosim(report.path, [report.signal_map[s] for s in names])):
         for algorithm, ref in refs.items():
-            diffs = {s: float(np.abs(run.values[report.signal_map[s]] - ref.frame[s].to_numpy()[1:]).max())
+            diffs = {s: float(np.abs(run.values[report.signal_map[s]] - _after_each_step(ref, report.signal_map, s)).max())
                      for s in names}
             print(f"{run.importer:9s} vs cosim {algorithm:12s}", "  ".join(f"{k} {v:.1e}" for k, v in diffs.items()))

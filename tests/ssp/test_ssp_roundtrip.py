@@ -136,7 +136,7 @@ def test_cli_export_and_run(built_fmus, tmp_path, capsys):
     # A finer communication step than the SSD's: the controller FMU still samples every 0.1 s.
     assert main(["run", str(ssp), "--step", "0.05", "--stop", "10", "--out", str(tmp_path / "c"), "-q"]) == 0
     c = pd.read_csv(tmp_path / "c" / "results.csv")
-    assert len(c) == 201 and np.all(c["mpc.u"].to_numpy()[1::2] == c["mpc.u"].to_numpy()[2::2])
+    assert len(c) == 201 and np.all(c["mpc.u"].to_numpy()[0:-1:2] == c["mpc.u"].to_numpy()[1::2])
     assert main(["run", str(ssp), "--step", "0.2", "--out", str(tmp_path / "d"), "-q"]) == 1
     assert "longer than the controller's sample_period" in capsys.readouterr().err
 

@@ -205,3 +205,18 @@ def run_fmpy(
 def max_abs_differences(actual: Results, expected: Results) -> dict[str, float]:
     """``{"instance.variable": max |actual - expected|}`` over the whole run."""
     return {f"{i}.{v}": float(np.max(np.abs(actual[i, v] - expected[i, v]))) for (i, v) in expected}
+
+
+def sampled_names(system) -> set[str]:
+    """The participants of a built system whose outputs cosim records in the row of the time they
+    were computed (sampled controllers: docs/orchestrator.md, "Recording")."""
+    return {name for name, p in system.participants.items() if getattr(p, "sampled_outputs", False)}
+
+
+def after_each_step(frame, signal: str, sampled: set[str]) -> np.ndarray:
+    """cosim's column ``signal`` as a third-party master (libcosim, Ecos, a plain fmpy loop) reads
+    it after steps 1 .. N. cosim's row t_k holds a plant's outputs at t_k (the importers' value
+    after step k) and a sampled controller's command computed at t_k (the importers' value after
+    step k + 1, the step that computed it): rows 1 .. N, or rows 0 .. N - 1 for ``sampled``."""
+    values = frame[signal].to_numpy()
+    return values[:-1] if signal.split(".", 1)[0] in sampled else values[1:]

@@ -12,6 +12,7 @@ description: >-
   condensed QP in the steering angles with OSQP (code-generated, warm-started); it applies the
   first planned angle within the rate and angle bounds.
 kind: discrete
+sampled_outputs: true   # outputs after doStep(t_k, h): the command computed at t_k (cosim records them in the row of t_k)
 interfaces: [co_simulation]
 check_hook: true
 validate_hook: true

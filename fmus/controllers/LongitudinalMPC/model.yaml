@@ -11,6 +11,7 @@ description: >-
   solves the QP under the bounds of eq 11 with OSQP (code-generated, warm-started from the
   shifted plan); it applies u_k = u_{k-1} + du_k.
 kind: discrete
+sampled_outputs: true   # outputs after doStep(t_k, h): the command computed at t_k (cosim records them in the row of t_k)
 interfaces: [co_simulation]
 check_hook: true
 validate_hook: true

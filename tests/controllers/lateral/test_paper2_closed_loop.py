@@ -18,8 +18,9 @@ def run(name, overrides=None, edit=None):
 
 
 def decided(frame, column, every=10):
-    """The controller's samples (every 10th row at 10 ms / 0.1 s): the value decided at t_k."""
-    return frame[column].to_numpy()[every::every]
+    """The controller's samples (every 10th row at 10 ms / 0.1 s, the stop time excluded): the value
+    decided at t_k, in the row of t_k."""
+    return frame[column].to_numpy()[0:-1:every]
 
 
 @pytest.fixture(scope="module")

@@ -45,8 +45,9 @@ def test_the_adaptive_mpc_passes_every_run_and_every_criterion(robust):
 
 
 def test_the_clearance_is_checked_at_every_plant_sample(robust):
-    """The monitor's clearance at row t_{k+1} is the body-obstacle distance of the pose at t_k,
-    for every 10 ms row: recomputed here from the recorded pose."""
+    """The monitor's clearance in the row of t_k is the body-obstacle distance of the pose at t_k
+    (the row holds what the monitor computed at t_k), for every 10 ms row but the last (the stop
+    time, where it computes nothing): recomputed here from the recorded pose."""
     result, out = robust
     label = "car=car,manoeuvre=obstacle,plant=pacejka,speed=10,stiffness=1.3/0.7"
     task = next(t for t in result.suite.runs if t.label == label)
@@ -55,7 +56,7 @@ def test_the_clearance_is_checked_at_every_plant_sample(robust):
     obstacle = Obstacle(50.0, 0.0, 5.0, 2.0, 5.0, 4.0, 30.0)
     pose = frame[["plant.X", "plant.Y", "plant.psi"]].to_numpy()
     expected = [rectangle_clearance(X, Y, psi, 5.0, 2.0, obstacle) for X, Y, psi in pose[:-1]]
-    np.testing.assert_allclose(frame["monitor.clearance"].to_numpy()[1:], expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(frame["monitor.clearance"].to_numpy()[:-1], expected, rtol=0, atol=1e-12)
     assert 0.5 < min(expected) < 3.0  # the car passed beside the obstacle, not far away
 
 

@@ -55,16 +55,31 @@ def test_u_and_du_never_leave_their_bounds(paper1_runs, name):
     frame = result.frame
     assert frame["mpc.u"].between(config.u_min, config.u_max).all()
     assert frame["mpc.du"].between(config.du_min, config.du_max).all()
-    # the increments really are the differences of the applied inputs
-    np.testing.assert_allclose(np.diff(frame["mpc.u"].to_numpy()[1:]), frame["mpc.du"].to_numpy()[2:], atol=1e-12)
-    assert (frame["mpc.fallback"] == 0).all() and (frame["mpc.status"].iloc[1:] == 1).all()
+    # the increments really are the differences of the applied inputs (row t_k: u_k = u_{k-1} + du_k;
+    # the last row, at the stop time, repeats the last command)
+    u, du = frame["mpc.u"].to_numpy()[:-1], frame["mpc.du"].to_numpy()[:-1]
+    np.testing.assert_allclose(np.diff(u), du[1:], atol=1e-12)
+    assert u[0] == pytest.approx(du[0], abs=1e-12)  # the first sample starts from u_{-1} = 0
+    assert (frame["mpc.fallback"] == 0).all() and (frame["mpc.status"] == 1).all()
+
+
+def test_the_first_row_holds_the_first_samples_weights(paper1_runs):
+    """Row t_0 holds what the controller decided at t_0 (docs/orchestrator.md, "Recording"): the
+    weights of Tables I and II for the road at t_0, summing to 1, and the solver's status."""
+    system, result, _ = paper1_runs["adaptive"]
+    first = result.frame.iloc[0]
+    weights = first[["mpc.W1", "mpc.W2", "mpc.W3", "mpc.W4"]].to_numpy(dtype=float)
+    assert first["time"] == 0.0 and weights.sum() == pytest.approx(1.0, abs=1e-12)
+    table = controllers.create("longitudinal_mpc", {})._adaptive
+    np.testing.assert_array_equal(weights, table.weights(first["mpc.theta"], first["mpc.s"]))
+    assert first["mpc.status"] == 1  # a solved QP (OSQP: solved), not the zeros before a first sample
 
 
 def test_adaptive_weights_switch_exactly_at_the_row_limits(paper1_runs):
     _, result, _ = paper1_runs["adaptive"]
     frame = result.frame
-    theta, s = frame["mpc.theta"].to_numpy()[1:], frame["mpc.s"].to_numpy()[1:]
-    weights = frame[["mpc.W1", "mpc.W2", "mpc.W3", "mpc.W4"]].to_numpy()[1:]
+    theta, s = frame["mpc.theta"].to_numpy(), frame["mpc.s"].to_numpy()
+    weights = frame[["mpc.W1", "mpc.W2", "mpc.W3", "mpc.W4"]].to_numpy()
     table = controllers.create("longitudinal_mpc", {})._adaptive
     expected = np.array([table.weights(a, b) for a, b in zip(theta, s)])
     np.testing.assert_allclose(weights, expected, rtol=0, atol=1e-15)
@@ -87,11 +102,13 @@ def test_metrics_json_has_the_documented_keys(paper1_runs):
                 "solve_time_p99", "total_cost"):
         assert math.isfinite(metrics[key]), key
     frame = result.frame
-    # recomputed independently from the recorded columns (controller rows pair with the speed one row earlier)
-    error = frame["mpc.v_ref"].to_numpy()[1:] - frame["plant.v"].to_numpy()[:-1]
+    # recomputed independently from the recorded columns: each row holds the controller's decision
+    # and the speed it measured; the last row (the stop time) decides nothing
+    decisions = frame.iloc[:-1]
+    error = decisions["mpc.v_ref"].to_numpy() - decisions["plant.v"].to_numpy()
     assert metrics["rms_speed_error"] == pytest.approx(np.sqrt(np.mean(error**2)), rel=1e-12)
-    assert metrics["effort"] == pytest.approx(np.sum(frame["mpc.u"].to_numpy()[1:] ** 2), rel=1e-12)
-    assert metrics["total_cost"] == pytest.approx(frame["mpc.J"].iloc[1:].sum(), rel=1e-12)
+    assert metrics["effort"] == pytest.approx(np.sum(decisions["mpc.u"].to_numpy() ** 2), rel=1e-12)
+    assert metrics["total_cost"] == pytest.approx(decisions["mpc.J"].sum(), rel=1e-12)
     assert 0 < metrics["solve_time_median"] <= metrics["solve_time_p99"] <= metrics["solve_time_max"]
 
 
@@ -109,8 +126,8 @@ def test_compare_writes_figure_and_eq13_table(built_fmus, tmp_path):
     summary = run_comparison(comparison, tmp_path / "out")
     rows = {row["run"]: row for row in summary["rows"]}
     for baseline in ("equal", "tracking"):
-        adaptive_j = pd.read_csv(tmp_path / "out" / "adaptive" / "results.csv")["mpc.J"].iloc[1:].sum()
-        baseline_j = pd.read_csv(tmp_path / "out" / baseline / "results.csv")["mpc.J"].iloc[1:].sum()
+        adaptive_j = pd.read_csv(tmp_path / "out" / "adaptive" / "results.csv")["mpc.J"].iloc[:-1].sum()
+        baseline_j = pd.read_csv(tmp_path / "out" / baseline / "results.csv")["mpc.J"].iloc[:-1].sum()
         assert rows[baseline]["eq13_cost_reduction_percent"] == pytest.approx(
             (baseline_j - adaptive_j) / baseline_j * 100, rel=1e-9)
     assert rows["equal"]["eq13_cost_reduction_percent"] != rows["tracking"]["eq13_cost_reduction_percent"]

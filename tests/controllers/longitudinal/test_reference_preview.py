@@ -31,13 +31,13 @@ def _step_road(tmp_path, fmu):
 def test_preview_acts_before_a_step_of_the_reference(built_fmus, tmp_path):
     path = _step_road(tmp_path, built_fmus["VehicleLongitudinal"])
     held, preview = _run(path, False), _run(path, True)
-    before = (held["time"] > 8.0) & (held["time"] <= 10.0)  # the step is at 10 s; the horizon is 2 s
+    before = (held["time"] >= 8.0) & (held["time"] < 10.0)  # commands of 8.0 .. 9.9 s: the step is at 10 s, the horizon 2 s
     assert np.allclose(held.loc[before, "mpc.u"], held.loc[before, "mpc.u"].iloc[0], atol=1e-3)  # no notice
     assert preview.loc[before, "mpc.u"].max() > held.loc[before, "mpc.u"].max() + 0.2  # it starts early
     # the step at 10 s enters the horizon (t_k + ny Ts) at t_k = 8.0 s: the command computed then
-    # (the row at 8.1 s, docs/orchestrator.md) is the first that differs
+    # (in the row of 8.0 s, docs/orchestrator.md) is the first that differs
     differs = (preview["mpc.u"] - held["mpc.u"]).abs() > 1e-12
-    assert preview["time"][differs].min() == pytest.approx(8.1)
+    assert preview["time"][differs].min() == pytest.approx(8.0)
     e_held = np.sqrt(np.mean((held["plant.v"] - held["mpc.v_ref"]) ** 2))
     e_preview = np.sqrt(np.mean((preview["plant.v"] - preview["mpc.v_ref"]) ** 2))
     assert e_preview < 0.9 * e_held  # (both keep the steady offset of W3 > 0: docs/longitudinal-mpc.md)
