@@ -1,3 +1,3 @@
 """cosim: co-simulation of vehicle plant FMUs with model-predictive controllers."""
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

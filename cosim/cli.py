@@ -13,15 +13,33 @@ from pathlib import Path
 
 
 def _cmd_build_fmus(args: argparse.Namespace) -> int:
-    from cosim.fmubuild import build_all
+    from cosim.fmubuild.builtin import build_plants, write_prebuilt
     from cosim.fmubuild.loop import build_loops
 
-    results = build_all(names=args.names or None, force=args.force, jobs=args.jobs, platforms=args.platforms)
+    if args.prebuilt:
+        if args.names:
+            from cosim.errors import FMUBuildError
+
+            raise FMUBuildError("--prebuilt builds every plant: give no names")
+        folder = write_prebuilt("all" if args.platforms == "native" else args.platforms, jobs=args.jobs)
+        print(f"{folder}  (every plant and the stepping loop, for the wheel to ship)")
+        return 0
+    results = build_plants(args.names or None, force=args.force, jobs=args.jobs, platforms=args.platforms)
     for result in results:
         state = "built" if result.rebuilt else "up to date"
         print(f"{result.path}  ({state})")
     for path, rebuilt in build_loops(args.platforms, force=args.force):
         print(f"{path}  ({'built' if rebuilt else 'up to date'}: the compiled stepping loop)")
+    return 0
+
+
+def _cmd_examples(args: argparse.Namespace) -> int:
+    from cosim.examples import write_examples
+
+    written = write_examples(args.dir, force=args.force)
+    print(f"{len(written)} example files in {args.dir}/ (their FMUs are built-in names: builtin:NAME)")
+    first = Path(args.dir) / "demo_pi_speed.yaml"
+    print(f"  next: cosim run {first} --plot")
     return 0
 
 
@@ -146,7 +164,7 @@ def _export_platforms(requested: str | None) -> str:
 
     if importlib.util.find_spec("ziglang") and importlib.util.find_spec("lief"):
         return "all"
-    print("cosim: binaries for this machine only (pip install ziglang lief, or cosim[cross], for Windows, macOS "
+    print("cosim: binaries for this machine only (pip install ziglang lief, or cosim-fmu[cross], for Windows, macOS "
           "and aarch64 Linux)", file=sys.stderr)
     return "native"
 
@@ -386,12 +404,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "build-fmus",
-        help="compile the plant FMUs from fmus/ into fmus/build/",
-        description="Compile the plant models in fmus/ with the machine's C compiler into FMI 2.0 "
-        "(fmus/build/<Name>.fmu) and FMI 3.0 (fmus/build/<Name>-fmi3.fmu) FMUs. Incremental: an "
-        "FMU is rebuilt only when its sources changed. --platforms adds binaries for other platforms, "
-        "cross-compiled with zig (pip install ziglang lief) and checked for what a loader needs; "
-        "see docs/fmus.md.",
+        help="compile the plant FMUs (into fmus/build/, or the user cache when installed)",
+        description="Compile cosim's plant models with the machine's C compiler into FMI 2.0 "
+        "(<Name>.fmu) and FMI 3.0 (<Name>-fmi3.fmu) FMUs: into fmus/build/ of a checkout, into the "
+        "user cache folder when cosim is installed from a wheel ($COSIM_CACHE overrides it). Run "
+        "files find them as 'fmu: builtin:<Name>'. Incremental: an FMU is rebuilt only when its "
+        "sources changed. --platforms adds binaries for other platforms, cross-compiled with zig "
+        "(pip install ziglang lief) and checked for what a loader needs; see docs/fmus.md.",
     )
     p.add_argument("names", nargs="*", help="plants to build (default: all)")
     p.add_argument("--force", action="store_true", help="rebuild even if up to date")
@@ -399,7 +418,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="native (default: this machine), all (x86_64-linux, aarch64-linux, x86_64-windows, "
                         "x86_64-darwin, aarch64-darwin) or a comma-separated list of those")
     p.add_argument("--jobs", type=_at_least_one, default=2, help="parallel compiler jobs (default 2)")
+    p.add_argument("--prebuilt", action="store_true",
+                   help="build every plant and the stepping loop for every platform (or --platforms) into "
+                        "fmus/prebuilt/, which a wheel built afterwards ships (users need no compiler)")
     p.set_defaults(func=_cmd_build_fmus)
+
+    p = sub.add_parser(
+        "examples", help="copy the example run files, suites and comparisons into a folder",
+        description="Copy cosim's examples (run files, suites, comparisons, the road table) into DIR, "
+        "with their plant FMUs as built-in names (fmu: builtin:VehicleLongitudinal), so they run from "
+        "any folder right after pip install: cosim run DIR/demo_pi_speed.yaml --plot.")
+    p.add_argument("dir", metavar="DIR", help="the folder to write (created)")
+    p.add_argument("--force", action="store_true", help="overwrite example files already in DIR")
+    p.set_defaults(func=_cmd_examples)
 
     p = sub.add_parser(
         "run", help="run a co-simulation from a YAML run file or an SSP archive",

@@ -47,10 +47,12 @@ def package_versions() -> dict[str, str]:
 
 @functools.lru_cache(maxsize=1)
 def _package_versions() -> dict[str, str]:
+    from cosim import __version__
+
     versions = {"python": platform.python_version()}
     for name in _PACKAGES:
-        try:
-            versions[name] = _metadata.version(name)
+        try:  # cosim by its own version (a checkout may not be installed; its PyPI name is cosim-fmu)
+            versions[name] = __version__ if name == "cosim" else _metadata.version(name)
         except _metadata.PackageNotFoundError:
             versions[name] = "not installed"
     return versions

@@ -80,10 +80,11 @@ class ControllerInterface:
 
     def to_json(self) -> dict:
         from cosim import __version__
+        from cosim.resources import DISTRIBUTION
 
         return {
             "controller": self.controller, "model_name": self.model_name,
-            "description": self.description, "cosim_version": __version__,
+            "description": self.description, "cosim_version": __version__, "distribution": DISTRIBUTION,
             "inputs": [dataclasses.asdict(s) for s in self.inputs],
             "outputs": [dataclasses.asdict(s) for s in self.outputs],
             "parameters": [dataclasses.asdict(p) for p in self.parameters],
@@ -172,11 +173,12 @@ def controller_interface(name: str, parameters: Mapping[str, Any] | None = None)
         raise ControllerFMUError(f"controller '{name}': parameter and signal names clash in the FMU: "
                                  f"{', '.join(clashes)}")
     from cosim import __version__
+    from cosim.resources import DISTRIBUTION
 
     description = (f"cosim controller '{name}' ({spec.description}) as an FMI 2.0 Co-Simulation FMU. "
                    f"REQUIRES a Python (>= 3.11) with cosim {__version__} or newer installed on the "
-                   f"importing machine: the FMU (pythonfmu) runs the controller's Python code in the "
-                   f"importer's Python and checks for it at instantiation.")
+                   f"importing machine (pip install {DISTRIBUTION}): the FMU (pythonfmu) runs the "
+                   f"controller's Python code in the importer's Python and checks for it at instantiation.")
     return ControllerInterface(name, model_name_of(name), description, inputs, outputs, tuple(params))
 
 
@@ -205,7 +207,7 @@ def build_controller_fmu(name: str, out: Path | str, parameters: Mapping[str, An
         config.write_text(json.dumps(interface.to_json(), indent=1), encoding="utf-8")
         out.parent.mkdir(parents=True, exist_ok=True)
         _pythonfmu_build(FmuBuilder, script, out, [config])
-    _annotate_sampled(out)
+    finish_pythonfmu(out, sampled=True)
     return out
 
 
@@ -228,11 +230,11 @@ def _pythonfmu_build(builder, script: Path, out: Path, project_files: list[Path]
     return out
 
 
-def _annotate_sampled(fmu: Path) -> None:
-    """Add cosim's annotation of a sampled controller (its outputs after doStep(t_k, h) are the
-    command computed at t_k; cosim.fmubuild.modeldescription writes the same for the native
-    export) to the modelDescription.xml of the FMU pythonfmu built: FMI 2.0's VendorAnnotations,
-    before ModelVariables as the schema orders it."""
+def _annotate_sampled(md: bytes) -> bytes:
+    """``md`` (the modelDescription.xml pythonfmu wrote) with cosim's annotation of a sampled
+    controller (its outputs after doStep(t_k, h) are the command computed at t_k;
+    cosim.fmubuild.modeldescription writes the same for the native export): FMI 2.0's
+    VendorAnnotations, before ModelVariables as the schema orders it."""
     from lxml import etree
 
     from cosim.fmubuild.modeldescription import (
@@ -241,21 +243,50 @@ def _annotate_sampled(fmu: Path) -> None:
         SAMPLED_OUTPUTS_TEXT,
     )
 
+    root = etree.fromstring(md, etree.XMLParser(resolve_entities=False, no_network=True))
+    vendor = root.find("VendorAnnotations")
+    if vendor is None:
+        vendor = etree.Element("VendorAnnotations")
+        root.find("ModelVariables").addprevious(vendor)
+    tool = etree.SubElement(vendor, "Tool", name=ANNOTATION_TOOL)
+    etree.SubElement(tool, SAMPLED_OUTPUTS, description=SAMPLED_OUTPUTS_TEXT)
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+
+
+def licence_files() -> dict[str, bytes]:
+    """``documentation/licenses/`` of a pythonfmu FMU: cosim's licence (BSD-2-Clause) and
+    pythonfmu's (MIT), whose compiled wrapper the FMU carries in binaries/."""
+    import importlib.metadata
+
+    from cosim import resources
+
+    files = {"documentation/licenses/LICENSE.txt": resources.license_file().read_bytes()}
+    distribution = importlib.metadata.distribution("pythonfmu")
+    for item in distribution.files or ():
+        if Path(str(item)).name.upper().startswith("LICENSE"):
+            files["documentation/licenses/pythonfmu-LICENSE.txt"] = item.read_text().encode()
+    files["documentation/licenses/README.txt"] = (
+        f"LICENSE.txt: cosim (BSD-2-Clause), the rest of this FMU. pythonfmu-LICENSE.txt: pythonfmu "
+        f"{distribution.version} (MIT), whose wrapper is in binaries/ and whose Python package runs the "
+        f"slave in resources/.\n").encode()
+    return files
+
+
+def finish_pythonfmu(fmu: Path, sampled: bool = False) -> None:
+    """Rewrite the FMU pythonfmu built: add the licence files, and (``sampled``: a controller)
+    cosim's annotation of sampled outputs to its model description."""
     with zipfile.ZipFile(fmu) as archive:
         members = [(info, archive.read(info)) for info in archive.infolist()]
-    for i, (info, data) in enumerate(members):
-        if info.filename == "modelDescription.xml":
-            root = etree.fromstring(data, etree.XMLParser(resolve_entities=False, no_network=True))
-            vendor = root.find("VendorAnnotations")
-            if vendor is None:
-                vendor = etree.Element("VendorAnnotations")
-                root.find("ModelVariables").addprevious(vendor)
-            tool = etree.SubElement(vendor, "Tool", name=ANNOTATION_TOOL)
-            etree.SubElement(tool, SAMPLED_OUTPUTS, description=SAMPLED_OUTPUTS_TEXT)
-            members[i] = (info, etree.tostring(root, xml_declaration=True, encoding="UTF-8"))
+    if sampled:
+        members = [(info, _annotate_sampled(data) if info.filename == "modelDescription.xml" else data)
+                   for info, data in members]
+    added = licence_files()
+    members = [m for m in members if m[0].filename not in added]
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
         for info, data in members:
             archive.writestr(info, data)
+        for name, data in added.items():
+            archive.writestr(name, data)
 
 
 def parse_assignments(items) -> dict[str, Any]:

@@ -105,7 +105,7 @@ def run_in_host(system, platform: str = "native", source_dir: Path | None = None
                 build_dir: Path | None = None, timeout: float = 600.0, timing: tuple[str, ...] = ()) -> pd.DataFrame:
     """The results of ``system`` run by the C host built for ``platform`` (a platform tuple or
     ``native``): ``time`` and the recorded Real outputs, one row per communication point."""
-    from cosim.fmubuild import default_source_dir
+    from cosim.fmubuild.build import default_build_dir, default_source_dir
     from cosim.fmubuild.host import build_host, host_command, host_environment
     from cosim.fmubuild.platforms import resolve_platforms
 
@@ -113,7 +113,7 @@ def run_in_host(system, platform: str = "native", source_dir: Path | None = None
     if len(target) != 1:
         raise HostRunError(f"run_in_host takes one platform, not {platform!r}")
     source_dir = Path(source_dir) if source_dir else default_source_dir()
-    build_dir = Path(build_dir) if build_dir else source_dir / "build"
+    build_dir = Path(build_dir) if build_dir else default_build_dir(source_dir)
     executable = build_host(target[0], source_dir, build_dir)
     with tempfile.TemporaryDirectory(prefix="cosim-host-") as tmp:
         plan = write_plan(system, Path(tmp), timing)

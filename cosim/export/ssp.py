@@ -253,18 +253,20 @@ def _flat_refusals(system) -> None:
 
 
 def _own_plant(fmu: Path, platforms: str) -> Path | None:
-    """``fmu`` rebuilt for ``platforms`` if it is one of cosim's plant FMUs (fmus/build/), else None;
-    built (incrementally) into ``fmus/build/platforms/<platforms>/``."""
+    """``fmu`` rebuilt for ``platforms`` if it is one of cosim's plant FMUs (the build folder or the
+    prebuilt ones: cosim.resources), else None; built (incrementally) into ``<build>/platforms/<platforms>/``."""
     import re
 
-    from cosim.fmubuild import available_models, build_all, default_source_dir
+    from cosim import resources
+    from cosim.fmubuild import available_models, build_all
 
     stem = fmu.stem.removesuffix("-fmi3")
-    ours = fmu.resolve().parent == (default_source_dir() / "build").resolve() and stem in available_models()
+    folders = {resources.build_dir().resolve(), resources.prebuilt_dir().resolve()}
+    ours = fmu.resolve().parent in folders and stem in available_models()
     if not ours:
         return None
     version = 3 if fmu.stem.endswith("-fmi3") else 2
-    build_dir = default_source_dir() / "build" / "platforms" / re.sub(r"[^A-Za-z0-9_.-]", "_", platforms)
+    build_dir = resources.build_dir() / "platforms" / re.sub(r"[^A-Za-z0-9_.-]", "_", platforms)
     return next(r.path for r in build_all([stem], build_dir=build_dir, platforms=platforms) if r.fmi_version == version)
 
 

@@ -15,7 +15,7 @@ import re
 import tempfile
 from pathlib import Path
 
-from cosim.export.controller_fmu import ControllerFMUError, _pythonfmu_build
+from cosim.export.controller_fmu import ControllerFMUError, _pythonfmu_build, finish_pythonfmu
 from cosim.participants.sources import SourceParticipant
 
 SLAVE_MODULE = "cosim_table_{name}"  # one module name per source (see cosim.export.controller_fmu)
@@ -62,4 +62,6 @@ def build_table_fmu(source: SourceParticipant, out: Path | str, hold: float | No
         table = tmp_dir / "table.json"
         table.write_text(json.dumps(config), encoding="utf-8")
         out.parent.mkdir(parents=True, exist_ok=True)
-        return _pythonfmu_build(FmuBuilder, script, out, [table])
+        _pythonfmu_build(FmuBuilder, script, out, [table])
+    finish_pythonfmu(out)
+    return out

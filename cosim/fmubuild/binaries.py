@@ -50,7 +50,7 @@ def _lief():
     try:
         import lief
     except ImportError:
-        raise FMUBuildError("checking binaries needs LIEF: pip install lief (or cosim[cross])") from None
+        raise FMUBuildError("checking binaries needs LIEF: pip install lief (or cosim-fmu[cross])") from None
     lief.logging.disable()
     return lief
 

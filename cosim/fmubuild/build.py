@@ -33,6 +33,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
+from cosim import resources
 from cosim.errors import FMUBuildError
 from cosim.fmubuild.ccode import variables_c, variables_h
 from cosim.fmubuild.definition import ModelDefinition
@@ -96,8 +97,20 @@ ZOO = "zoo"  # fmus/zoo/<Name>/: the conformance zoo (FMI features, not plants),
 
 
 def default_source_dir() -> Path:
-    """The repository's fmus/ folder, found relative to the cosim package (editable install)."""
-    return Path(__file__).resolve().parents[2] / "fmus"
+    """The fmus/ source folder: the installed package's data, or the checkout's (cosim.resources)."""
+    from cosim import resources
+
+    return resources.data_dir("fmus")
+
+
+def default_build_dir(source_dir: Path | None = None) -> Path:
+    """Where builds of ``source_dir`` go: for cosim's own sources ``cosim.resources.build_dir()``
+    (``fmus/build/`` of a checkout, the user cache when installed), else ``source_dir/build``."""
+    from cosim import resources
+
+    if source_dir is None or Path(source_dir).resolve() == default_source_dir().resolve():
+        return resources.build_dir()
+    return Path(source_dir) / "build"
 
 
 def available_models(source_dir: Path | None = None) -> list[str]:
@@ -133,7 +146,8 @@ def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2
     jobs : number of compilers run in parallel.
     source_dir : the folder with ``framework/`` and one folder per plant (default: the repository's
         ``fmus/``).
-    build_dir : where the FMUs go (default: ``<source_dir>/build``).
+    build_dir : where the FMUs go (default: :func:`default_build_dir`: ``fmus/build/`` in a
+        checkout, the user cache folder when installed, ``<source_dir>/build`` for other sources).
     platforms : ``native`` (this machine, its C compiler), ``all`` or a list of platform tuples
         (:data:`cosim.fmubuild.platforms.PLATFORMS`); plants only, the zoo is always native.
 
@@ -146,7 +160,7 @@ def build_all(names: list[str] | None = None, force: bool = False, jobs: int = 2
     source_dir = Path(source_dir) if source_dir else default_source_dir()
     if not (source_dir / "framework").is_dir():
         raise FMUBuildError(f"{source_dir} has no framework/ folder: pass the fmus/ source folder as source_dir")
-    build_dir = Path(build_dir) if build_dir else source_dir / "build"
+    build_dir = Path(build_dir) if build_dir else default_build_dir(source_dir)
     if not isinstance(jobs, int) or jobs < 1:
         raise FMUBuildError(f"jobs must be an integer >= 1, not {jobs!r}")
     plants, zoo = available_models(source_dir), available_zoo(source_dir)
@@ -237,6 +251,9 @@ def _target(d: ModelDefinition, fmi_version: FMIVersion, source_dir: Path, model
     if documentation.is_dir():  # e.g. the licences of third-party code (FMI 3: documentation/licenses/)
         files.update({f"documentation/{f.relative_to(documentation).as_posix()}": _read(f)
                       for f in sorted(documentation.rglob("*")) if f.is_file()})
+    # cosim's licence in every FMU: FMI 3.0's documentation/licenses/ (FMI 2.0 FMUs carry it at the
+    # same place in their documentation/ folder), beside any third-party notices of the model's
+    files["documentation/licenses/LICENSE.txt"] = _read(resources.license_file())
     for name in (f"fmi{fmi_version}Functions.c", "fmu_core.c", *FRAMEWORK_HEADERS):
         files[f"sources/{name}"] = _read(framework / name)
     files["sources/model.c"] = _read(model_dir / "model.c")

@@ -32,7 +32,7 @@ def zig_version() -> str:
     try:
         import ziglang  # noqa: F401
     except ImportError:
-        raise FMUBuildError("cross-compiling needs zig: pip install ziglang (or cosim[cross]); "
+        raise FMUBuildError("cross-compiling needs zig: pip install ziglang (or cosim-fmu[cross]); "
                             "'--platforms native' builds for this machine only") from None
     out = subprocess.run([sys.executable, "-m", "ziglang", "version"], capture_output=True, text=True, timeout=120)
     if out.returncode != 0:

@@ -39,10 +39,10 @@ def build_loops(platforms: str | list[str] | None = "native", source_dir: Path |
                 build_dir: Path | None = None, force: bool = False) -> list[tuple[Path, bool]]:
     """The loop for each platform of ``platforms`` (as ``cosim build-fmus --platforms``):
     ``(path, rebuilt)`` each, into ``<build_dir>/loop/`` (default: the fmus/ folder's build/)."""
-    from cosim.fmubuild.build import default_source_dir
+    from cosim.fmubuild.build import default_build_dir, default_source_dir
 
     source_dir = Path(source_dir) if source_dir else default_source_dir()
-    build_dir = Path(build_dir) if build_dir else source_dir / "build"
+    build_dir = Path(build_dir) if build_dir else default_build_dir(source_dir)
     built = []
     for platform in resolve_platforms(platforms):
         output = Path(build_dir) / "loop" / platform.name / loop_library_name(platform)

@@ -18,7 +18,7 @@ FMI 2 has no folder for aarch64 Linux, so that binary goes to the FMI 3 tuple's 
 0.3 does) does not find it there, and the FMI 3 FMU is the one to give such a partner.
 
 ``native`` is the machine's own platform, built with the machine's C compiler; the others are
-cross-compiled with zig (the ``ziglang`` package from PyPI: ``pip install cosim[cross]``).
+cross-compiled with zig (the ``ziglang`` package from PyPI: ``pip install cosim-fmu[cross]``).
 """
 
 from __future__ import annotations

@@ -187,14 +187,19 @@ def _platform_name() -> str:
 
 
 def library_path() -> Path:
-    """Where the native library is looked for: ``$COSIM_LOOP_LIBRARY``, else the repository's
-    ``fmus/build/loop/<platform>/``."""
+    """Where the native library is looked for: ``$COSIM_LOOP_LIBRARY``, else ``loop/<platform>/``
+    of the build folder (``fmus/build/`` of a checkout, the user cache when installed), else of the
+    prebuilt folder a release wheel ships (:mod:`cosim.resources`)."""
+    from cosim import resources
+
     if os.environ.get(LIBRARY_ENV):
         return Path(os.environ[LIBRARY_ENV])
     name = _platform_name()
     file = ("cosim_loop.dll" if name.endswith("windows") else
             "libcosim_loop.dylib" if name.endswith("darwin") else "libcosim_loop.so")
-    return Path(__file__).resolve().parents[2] / "fmus" / "build" / "loop" / name / file
+    built = resources.build_dir() / "loop" / name / file
+    prebuilt = resources.prebuilt_dir() / "loop" / name / file
+    return built if built.is_file() or not prebuilt.is_file() else prebuilt
 
 
 _library: tuple[object, str] | None = None

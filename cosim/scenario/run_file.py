@@ -43,6 +43,7 @@ from cosim.description.run import (
 from cosim.documents.kinds import expect_kind
 from cosim.documents.loader import LineDict, parse_yaml, read_text_bounded
 from cosim.documents.reader import DocumentReader, describe, join, value_shape_problem
+from cosim.errors import FMUBuildError
 
 
 def _parameters(reader: DocumentReader, node: LineDict, path: str) -> dict[str, Any]:
@@ -173,7 +174,15 @@ def _participant(reader: DocumentReader, name: Any, node: Any, path: str, line: 
         if fmu is not None and not fmu.strip():
             reader.add(join(path, "fmu"), node.line_of("fmu"), "expected the path of an .fmu file, got an empty string")
             return None
-        spec["fmu"] = Path(os.path.normpath(base / fmu)) if fmu else None
+        spec["fmu"] = None
+        if fmu:
+            from cosim.fmubuild.builtin import fmu_reference
+
+            try:
+                spec["fmu"] = fmu_reference(fmu, base)
+            except FMUBuildError as exc:  # an unknown builtin: name, or no compiler to build it
+                reader.add(join(path, "fmu"), node.line_of("fmu"), str(exc))
+                return None
     elif kind == "controller":
         spec["controller"] = reader.string(node, "controller", path)
     elif kind == "ssp":  # a system of FMUs from an .ssp archive (cosim.ssp.expand_ssp_participants)

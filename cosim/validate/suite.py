@@ -49,7 +49,7 @@ from cosim.description.run import ConnectionSpec, Limits, RunSpec
 from cosim.documents.kinds import expect_kind
 from cosim.documents.loader import LineDict, load_yaml, read_text_bounded
 from cosim.documents.reader import DocumentReader, join
-from cosim.errors import ConfigError, Problem, did_you_mean
+from cosim.errors import ConfigError, FMUBuildError, Problem, did_you_mean
 from cosim.participants.fmu_archive import sha256_of
 from cosim.scenario.run_file import parse_run_text, read_limits
 from cosim.validate.band import Tolerance
@@ -142,12 +142,18 @@ def _variant(reader: DocumentReader, node: Any, path: str, line: int | None, bas
         if not isinstance(node["fmu"], dict):
             reader.add(join(path, "fmu"), node.line_of("fmu"), "expected a mapping of participant to FMU path")
         else:
+            from cosim.fmubuild.builtin import fmu_reference
+
             for participant, fmu in node["fmu"].items():
-                target = base / str(fmu)
+                where = (join(join(path, "fmu"), str(participant)), node["fmu"].line_of(participant))
+                try:
+                    target = fmu_reference(str(fmu), base)
+                except FMUBuildError as exc:  # an unknown builtin: name, or no compiler to build it
+                    reader.add(*where, str(exc))
+                    continue
                 if not target.exists():
-                    reader.add(join(join(path, "fmu"), str(participant)), node["fmu"].line_of(participant),
-                               f"FMU file not found: {os.path.normpath(target)}")
-                fmus[str(participant)] = os.path.normpath(target)
+                    reader.add(*where, f"FMU file not found: {target}")
+                fmus[str(participant)] = str(target)
     connects: list[tuple[str, str]] = []
     for i, item in enumerate(node.get("connect", []) or []):
         cpath = join(join(path, "connect"), i)

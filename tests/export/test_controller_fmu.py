@@ -188,6 +188,7 @@ def test_controller_fmu_without_cosim_fails_at_instantiation_with_a_clear_messag
     out = result.stdout
     assert "FAILED Failed to instantiate model" in out, out + result.stderr
     assert "needs a Python >= 3.11 with cosim" in out and "importing 'controllers' failed" in out, out
+    assert "pip install cosim-fmu (not 'cosim', an unrelated project on PyPI)" in out, out
 
 
 def test_controller_fmu_rejects_a_step_longer_than_its_sample_period(built_fmus, mpc_fmu):

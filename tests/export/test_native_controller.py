@@ -134,6 +134,11 @@ def test_the_fmu_declares_what_it_is(native_mpc):
         assert "documentation/licenses/OSQP-LICENSE.txt" in names  # Apache-2.0 code inside
         licence = zipfile.ZipFile(fmu).read("documentation/licenses/OSQP-LICENSE.txt").decode()
         assert "Apache License" in licence
+        ours = zipfile.ZipFile(fmu).read("documentation/licenses/LICENSE.txt").decode()
+        assert ours == (ROOT / "LICENSE").read_text() and "BSD 2-Clause" in ours
+        assert "OSQP-LICENSE.txt" in zipfile.ZipFile(fmu).read("documentation/licenses/README.txt").decode()
+        assert root.find("VendorAnnotations/Tool[@name='cosim']/SampledOutputs" if version == 2 else
+                         "Annotations/Annotation[@type='cosim']/SampledOutputs") is not None
     root = etree.fromstring(zipfile.ZipFile(native_mpc[2]).read("modelDescription.xml"))
     variables = {v.get("name"): v for v in root.iter("ScalarVariable")}
     for name, unit in (("m", "kg"), ("sample_period", "s"), ("u_max", "m/s2"), ("v_eps", "m/s")):

@@ -13,6 +13,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 from fmu_driver import ALL_FMUS, PLANTS, Plant
+from project import ROOT
 
 from cosim.errors import CosimError, FMUBuildError
 from cosim.fmubuild import BuildResult, build_all, default_source_dir
@@ -277,3 +278,16 @@ def test_fmpy_compile_builds_a_working_binary_from_sources(built_fmus, stem, tmp
                 plant.run(0.0, 0.01, 100, tuple(outputs), lambda t: {first_input: 0.1 + 0.05 * t})
             )
     assert results[0] == pytest.approx(results[1], rel=1e-12, abs=1e-12)
+
+
+def test_every_fmu_built_carries_the_licence(built_fmus, zoo_fmus):
+    """cosim's licence (BSD-2-Clause, LICENSE) in documentation/licenses/ of every plant and zoo FMU,
+    FMI 2.0 and 3.0 (and FMI 1.0 for the zoo), and nothing else of a third party there."""
+    licence = (ROOT / "LICENSE").read_bytes()
+    fmus = {**built_fmus, **zoo_fmus}
+    assert len(fmus) >= 20
+    for name, fmu in fmus.items():
+        with zipfile.ZipFile(fmu) as archive:
+            assert archive.read("documentation/licenses/LICENSE.txt") == licence, name
+            listed = [n for n in archive.namelist() if n.startswith("documentation/")]
+        assert listed == ["documentation/licenses/LICENSE.txt"], (name, listed)

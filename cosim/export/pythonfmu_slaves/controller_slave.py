@@ -94,9 +94,10 @@ class CosimControllerSlave(Fmi2Slave):
     def _check_host(self, interface):
         what = (f"FMU '{interface['model_name']}' runs the cosim controller "
                 f"'{interface['controller']}' in the importing tool's Python")
-        need = (f"it needs a Python >= 3.11 with cosim {interface['cosim_version']} (or newer) installed "
-                f"(this project's package, installed from its repository or wheel: not the unrelated 'cosim' "
-                f"on PyPI; it brings the packages 'controllers', numpy, scipy, osqp)")
+        distribution = interface.get("distribution", "cosim-fmu")
+        need = (f"it needs a Python >= 3.11 with cosim {interface['cosim_version']} (or newer) installed: "
+                f"pip install {distribution} (not 'cosim', an unrelated project on PyPI); it brings the "
+                f"packages 'controllers', numpy, scipy, osqp")
         try:
             import controllers
         except Exception as exc:  # noqa: BLE001 - ImportError, or a broken numpy/osqp installation
