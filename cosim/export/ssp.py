@@ -266,8 +266,22 @@ def _own_plant(fmu: Path, platforms: str) -> Path | None:
     if not ours:
         return None
     version = 3 if fmu.stem.endswith("-fmi3") else 2
+    if _has_binaries(fmu, platforms, version):  # e.g. a release wheel's prebuilt FMUs: no compiler needed
+        return fmu
     build_dir = resources.build_dir() / "platforms" / re.sub(r"[^A-Za-z0-9_.-]", "_", platforms)
     return next(r.path for r in build_all([stem], build_dir=build_dir, platforms=platforms) if r.fmi_version == version)
+
+
+def _has_binaries(fmu: Path, platforms: str, fmi_version: int) -> bool:
+    """Does ``fmu`` already have a binary for each of ``platforms``?"""
+    import zipfile
+
+    from cosim.fmubuild.platforms import resolve_platforms
+
+    with zipfile.ZipFile(fmu) as archive:
+        folders = {name.split("/")[1] for name in archive.namelist()
+                   if name.startswith("binaries/") and name.count("/") >= 2 and not name.endswith("/")}
+    return all(p.folder(fmi_version) in folders for p in resolve_platforms(platforms))
 
 
 def _write_tree(system, root: Path, out: Path, flat: bool = False, native_controllers: bool = False,
