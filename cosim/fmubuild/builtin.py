@@ -77,7 +77,11 @@ def builtin_fmu(reference: str) -> Path:
     name = name.strip()
     if name not in builtin_names():
         raise UnknownBuiltinError(unknown_message(name))
-    return _resolve(*split_name(name))
+    path = _resolve(*split_name(name))
+    if not path.is_file():  # resolved earlier in this process, removed since (a cleaned cache)
+        _resolve.cache_clear()
+        path = _resolve(*split_name(name))
+    return path
 
 
 @lru_cache(maxsize=None)

@@ -57,6 +57,8 @@ def test_a_builtin_fmu_is_built_on_first_use_and_again_when_its_sources_change(s
         assert archive.read("sources/model.c").endswith(b"/* edited */\n")
     fmi3 = builtin.builtin_fmu("builtin:VehicleLongitudinal-fmi3")
     assert fmi3.name == "VehicleLongitudinal-fmi3.fmu"
+    shutil.rmtree(tmp_path / "cache")  # a cleaned cache while the process runs: built again
+    assert builtin.builtin_fmu("builtin:VehicleLongitudinal") == built and built.is_file()
 
 
 def test_a_run_file_names_a_builtin_fmu_from_any_folder(sources, tmp_path):
