@@ -29,6 +29,7 @@ from cosim.errors import ResultsWriteError, RunInterrupted, RunTimeout
 from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master.connections import split_signal
 from cosim.master.execution import Execution
+from cosim.master.participant import sampled_participants
 from cosim.observers import CsvSink, ParquetSink, Recorder
 from cosim.observers.recorder import MEMORY_BUDGET
 from cosim.runtime.guard import RunGuard
@@ -135,6 +136,7 @@ def _metadata_of(system: System, algorithm: FixedStepAlgorithm, overrides: dict)
         "step_order": algorithm.order,
         "loops": _loops_record(system, algorithm),
         "decimation": system.decimation,
+        "sampled": sorted(sampled_participants(system)),  # commands in the row they were computed
         "recorded": system.recorded,
         "metrics_kind": (spec.metrics or {}).get("kind"),
         "units": signal_units(system),

@@ -20,12 +20,12 @@ jobs:
           python-version: "3.11"
       - name: Install cosim with the cross compiler and the build tools
         run: python -m pip install -e ".[test]"
-      - name: The release check (builds its own wheel from a copy of the checkout)
-        run: python -m pytest tests/release -v
       - name: Prebuilt FMUs and loops for every platform, then the sdist and the wheel
         run: |
           cosim build-fmus --prebuilt
           python -m build
+      - name: The release check of exactly these files (installed outside the checkout)
+        run: COSIM_RELEASE_DIST=dist python -m pytest tests/release -v
       - uses: actions/upload-artifact@v4
         with:
           name: dist

@@ -131,9 +131,12 @@ def _decisions_in_their_rows(frame: pd.DataFrame, system, columns: list[str]) ->
     """cosim's recording convention (docs/orchestrator.md, "Recording"): the host records every
     output after each step; the command a sampled controller FMU computed at t_k comes with the
     row of t_{k+1} and moves to the row of t_k (the last row keeps its own)."""
-    sampled = [c for c in columns if c.rsplit(".", 1)[0] in system.participants
-               and getattr(system.participants[c.rsplit(".", 1)[0]], "sampled_outputs", False)
-               and not c.endswith(".doStep_seconds")]
+    from cosim.master.connections import split_signal
+    from cosim.master.participant import sampled_participants
+
+    shifted = sampled_participants(system)
+    sampled = [c for c in columns if not c.endswith(".doStep_seconds")
+               and split_signal(c, list(system.participants))[0] in shifted]
     if sampled and len(frame) > 1:
         frame.loc[: len(frame) - 2, sampled] = frame[sampled].iloc[1:].to_numpy()
     return frame

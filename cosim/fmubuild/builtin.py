@@ -41,13 +41,16 @@ def is_builtin(reference: str) -> bool:
     return str(reference).startswith(PREFIX)
 
 
-@lru_cache(maxsize=1)
 def builtin_names() -> tuple[str, ...]:
     """Every built-in FMU name: each plant's ``NAME`` (FMI 2.0) and ``NAME-fmi3`` (FMI 3.0)."""
+    return _names(resources.data_dir("fmus"))
+
+
+@lru_cache(maxsize=4)
+def _names(source: Path) -> tuple[str, ...]:
     from cosim.fmubuild.build import available_models
     from cosim.fmubuild.reader import load_definition
 
-    source = resources.data_dir("fmus")
     names = []
     for plant in available_models(source):
         versions = load_definition(source / plant / "model.yaml").fmi_versions
@@ -77,15 +80,12 @@ def builtin_fmu(reference: str) -> Path:
     name = name.strip()
     if name not in builtin_names():
         raise UnknownBuiltinError(unknown_message(name))
-    path = _resolve(*split_name(name))
-    if not path.is_file():  # resolved earlier in this process, removed since (a cleaned cache)
-        _resolve.cache_clear()
-        path = _resolve(*split_name(name))
-    return path
+    return _resolve(*split_name(name))
 
 
-@lru_cache(maxsize=None)
 def _resolve(plant: str, version: int) -> Path:
+    """Checked at every use (a stat of the sources, a stamp read): an edited source or a cleaned
+    cache is seen by a long-lived process too."""
     from cosim.fmubuild.build import fmu_path
 
     digest = source_digest()
@@ -152,18 +152,27 @@ def has_native_binary(fmu: Path, fmi_version: int) -> bool:
         return any(n.startswith(f"binaries/{folder}/") and not n.endswith("/") for n in archive.namelist())
 
 
-@lru_cache(maxsize=1)
 def source_digest() -> str:
-    """sha256 over the sources of ``fmus/`` (build outputs excluded), the code generator and the FMI
-    headers' fmpy version: what a built-in FMU is built from."""
-    import fmpy
-
+    """sha256 over what cosim ships to build its plants from: every source file of ``fmus/``
+    (build outputs excluded) and the code generator ``cosim/fmubuild/*.py``. (Not the FMI headers,
+    which come from the installed fmpy: a newer fmpy must not make a release wheel's prebuilt
+    FMUs look stale. The build folder's own input hashes, cosim.fmubuild.build, include them.)
+    Recomputed only when a file's size or modification time changed."""
     source = resources.data_dir("fmus")
-    digest = hashlib.sha256(f"fmpy {fmpy.__version__}".encode())
-    files = [p for p in sorted(source.rglob("*")) if p.is_file()
-             and p.relative_to(source).parts[0] not in _SKIPPED]
+    files = [p for p in sorted(source.rglob("*")) if p.is_file() and p.relative_to(source).parts[0] not in _SKIPPED]
     files += sorted(Path(__file__).parent.glob("*.py"))
-    for path in files:
+    return _digest(source, tuple((path, *_stat(path)) for path in files))
+
+
+def _stat(path: Path) -> tuple[int, int]:
+    info = path.stat()
+    return info.st_size, info.st_mtime_ns
+
+
+@lru_cache(maxsize=8)
+def _digest(source: Path, files: tuple) -> str:
+    digest = hashlib.sha256()
+    for path, _size, _mtime in files:
         label = path.relative_to(source) if path.is_relative_to(source) else Path("cosim/fmubuild") / path.name
         digest.update(label.as_posix().encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
     return digest.hexdigest()

@@ -133,3 +133,16 @@ def _slots(names: Sequence[str], kinds: Mapping[str, str]) -> list[tuple[str, in
             slots.append(("value", value))
             value += 1
     return slots
+
+
+def sampled_participants(system) -> set[str]:
+    """The participants whose commands are recorded in the row of the time they were computed
+    (docs/orchestrator.md, "Recording"): sampled controllers (``sampled_outputs``: cosim's
+    controllers, and FMUs with cosim's annotation), whose command computed in the step from t_k
+    is published after that step; the recorder moves their columns one row earlier. A sampled FMU
+    stepped every n T_s (n > 1) publishes at t_k + n T_s (FMI's rule) and stays there, as every
+    other FMU does. ``system``: anything with ``participants`` and ``decimation`` (an algorithm,
+    a built system)."""
+    decimation = getattr(system, "decimation", {}) or {}
+    return {name for name, p in system.participants.items() if getattr(p, "sampled_outputs", False)
+            and (getattr(p, "outputs_computed_in_step", False) or decimation.get(name, 1) == 1)}

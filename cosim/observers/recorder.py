@@ -13,7 +13,8 @@ and held over ``[t_k, t_{k+1})``, the first row included (:func:`sampled_partici
 command is published after the controller's step from ``t_k``, with the plant values of
 ``t_{k+1}``: the recorder keeps the newest row back until the next one brings its command and
 moves those columns one row earlier. The row at the stop time, where nothing is decided, repeats
-the last command.
+the last command; the last row of a run that failed or was stopped there has NaN in those (Real)
+columns instead: no command was computed at that time.
 
 Memory stays flat however long the run: with a ``memory_budget`` (the runner sets
 :data:`MEMORY_BUDGET` when results go to files) the chunks written out are kept in memory only
@@ -30,6 +31,7 @@ import numpy as np
 
 from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master.connections import split_signal
+from cosim.master.participant import sampled_participants
 from cosim.master.shield import shielded
 from cosim.master.values import FMI_TYPES
 from cosim.observers.sinks import ResultSink
@@ -62,16 +64,6 @@ class Block:
         columns = [(self.values[j] if lane == "value" else None, j) for lane, j in self.layout]
         return [[col[i] if col is not None else real_rows[i][j] for col, j in columns]
                 for i in range(len(real_rows))]
-
-
-def sampled_participants(algorithm) -> set[str]:
-    """The participants whose outputs the recorder moves one row earlier: sampled controllers
-    (``sampled_outputs``: cosim's controllers, and FMUs with cosim's annotation) whose command
-    computed in the step from t_k is published after that step. A sampled FMU stepped every n T_s
-    (n > 1) publishes at t_k + n T_s (FMI's rule) and is recorded there."""
-    decimation = getattr(algorithm, "decimation", {})
-    return {name for name, p in algorithm.participants.items() if getattr(p, "sampled_outputs", False)
-            and (getattr(p, "outputs_computed_in_step", False) or decimation.get(name, 1) == 1)}
 
 
 class Recorder:
@@ -178,9 +170,11 @@ class Recorder:
         if self._fill == self.chunk_rows:
             self._flush()
 
-    def _shifted(self, final: bool) -> tuple[np.ndarray, list[list]]:
+    def _shifted(self, final: bool, unfinished: bool = False) -> tuple[np.ndarray, list[list]]:
         """The chunk's rows with the sampled columns moved one row earlier: ``[held] + chunk``
-        minus its last row, which is held for the next chunk (``final``: emitted as it is)."""
+        minus its last row, which is held for the next chunk (``final``: emitted, repeating the
+        last command; ``unfinished``: a run that failed or was stopped, whose controllers decided
+        nothing at that row: NaN in its sampled Real columns)."""
         real = self._chunk[: self._fill].copy()
         values = self._value_chunk
         if not self._shift_real and not self._shift_value:
@@ -194,16 +188,18 @@ class Recorder:
                 values[j][:-1] = values[j][1:]
         if final:
             self._held = None
+            if unfinished and len(real):
+                real[-1, self._shift_real] = np.nan
             return real, values
         self._held = (real[-1].copy(), [column[-1] for column in values])
         return real[:-1], [column[:-1] for column in values]
 
-    def _flush(self, final: bool = False) -> None:
+    def _flush(self, final: bool = False, unfinished: bool = False) -> None:
         if self._fill == 0 and not (final and self._held is not None):
             return
         first = None
         with shielded():  # an interrupt waits until every sink has the chunk
-            real, values = self._shifted(final)
+            real, values = self._shifted(final, unfinished)
             self._fill = 0
             self._value_chunk = [[] for _ in self._value_chunk]
             if not len(real):
@@ -241,7 +237,7 @@ class Recorder:
         from another thread); raises the first write error after closing them all."""
         first = None
         try:
-            self._flush(final=True)
+            self._flush(final=True, unfinished=error is not None)
         except Exception as exc:
             first = exc
         for sink in self.sinks:

@@ -13,15 +13,23 @@ from pathlib import Path
 import numpy as np
 
 
-def _decided(frame, column: str, every: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def _decided(frame, column: str, every: int = 1, in_its_row: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """(t_k, value decided at t_k) for a controller output column; ``every``: the controller's
-    step multiple (its samples are every ``every``-th row)."""
+    step multiple (its samples are every ``every``-th row); ``in_its_row``: the command is in the
+    row of its sample (a sampled controller), else ``every`` rows later (recorded as FMI says)."""
     t, values = frame["time"].to_numpy(), frame[column].to_numpy()
-    return t[:-1:every], values[:-1:every]
+    return t[:-1:every], (values[:-1:every] if in_its_row else values[every::every])
 
 
 def _decimation(metadata: Mapping[str, Mapping] | None, label: str, name: str) -> int:
     return int(((metadata or {}).get(label, {}).get("decimation", {}) or {}).get(name, 1))
+
+
+def _sampling(metadata: Mapping[str, Mapping] | None, label: str, name: str) -> tuple[int, bool]:
+    """(step multiple, command in the row of its sample?) of controller ``name`` in run ``label``,
+    from its run.json (``decimation``, ``sampled``; without ``sampled``: a cosim controller's rows)."""
+    sampled = (metadata or {}).get(label, {}).get("sampled")
+    return _decimation(metadata, label, name), sampled is None or name in sampled
 
 
 # Okabe & Ito's colour-blind-safe palette (without its vermilion, the reference run's colour), each
@@ -59,8 +67,8 @@ def longitudinal_figure(frames: Mapping[str, object], reference: str, target: Pa
 
     fig, axes = plt.subplots(3, 2, figsize=(14, 11.5), sharex=True)
     (ax_road, ax_v), (ax_a, ax_u), (ax_du, ax_j) = axes
-    first = next(iter(frames.values()))
-    t_ref, v_ref = _decided(first, f"{controller}.v_ref")
+    first_label, first = next(iter(frames.items()))
+    t_ref, v_ref = _decided(first, f"{controller}.v_ref", *_sampling(metadata, first_label, controller))
     ax_v.step(t_ref, v_ref, where="post", color="0.2", linestyle=(0, (2, 2)), linewidth=1.2, label="v_ref")
     for index, (label, frame) in enumerate(frames.items()):
         style = _style(label, reference, index)
@@ -68,19 +76,19 @@ def longitudinal_figure(frames: Mapping[str, object], reference: str, target: Pa
         ax_v.plot(t, frame[f"{plant}.v"], label=label, **style)
         ax_a.plot(t, frame[f"{plant}.a"], label=label, **style)
         for ax, name in ((ax_u, "u"), (ax_du, "du"), (ax_j, "J")):
-            tk, value = _decided(frame, f"{controller}.{name}")
+            tk, value = _decided(frame, f"{controller}.{name}", *_sampling(metadata, label, controller))
             ax.step(tk, value, where="post", label=label, **style)
     ref = frames[reference]
-    tk = ref["time"].to_numpy()[:-1]
+    sampling = _sampling(metadata, reference, controller)
     for i, (color, dash) in zip(range(1, 5), zip(_PALETTE, _DASHES)):
-        ax_road.step(tk, ref[f"{controller}.W{i}"].to_numpy()[:-1], where="post", color=color, dashes=dash,
+        ax_road.step(*_decided(ref, f"{controller}.W{i}", *sampling), where="post", color=color, dashes=dash,
                      linewidth=1.4, label=f"W{i}")
     ax_road.set_ylim(0, max(0.6, float(np.nanmax([ref[f"{controller}.W{i}"].max() for i in range(1, 5)])) * 1.35))
     twin = ax_road.twinx()
-    twin.plot(tk, np.degrees(ref[f"{controller}.theta"].to_numpy()[:-1]), color="0.45", linewidth=2.2, alpha=0.6,
-              label="grade [deg]")
-    twin.plot(tk, 10 * ref[f"{controller}.s"].to_numpy()[:-1], color="0.1", linestyle=":", linewidth=1.4,
-              label="slip x 10")
+    tk, theta = _decided(ref, f"{controller}.theta", *sampling)
+    twin.plot(tk, np.degrees(theta), color="0.45", linewidth=2.2, alpha=0.6, label="grade [deg]")
+    tk, slip = _decided(ref, f"{controller}.s", *sampling)
+    twin.plot(tk, 10 * slip, color="0.1", linestyle=":", linewidth=1.4, label="slip x 10")
     twin.set_ylabel("grade [deg], slip x 10")
     lines = ax_road.get_legend_handles_labels()
     more = twin.get_legend_handles_labels()
@@ -150,29 +158,29 @@ def lateral_figure(frames: Mapping[str, object], reference: str, target: Path, t
                                         color="orange", alpha=0.15, label="safe zone", zorder=0))
             ax_path.add_patch(Rectangle((X0 - length / 2, Y0 - width / 2), length, width, color="0.25",
                                         label="obstacle", zorder=2))
-    every = _decimation(metadata, reference, controller)
-    tk, y_ref = _decided(ref, f"{controller}.y_ref", every)
+    every = _sampling(metadata, reference, controller)
+    tk, y_ref = _decided(ref, f"{controller}.y_ref", *every)
     X_at = np.interp(tk, ref["time"].to_numpy(), ref[f"{plant}.X"].to_numpy())
     ax_path.plot(X_at, y_ref, color="k", linestyle=":", linewidth=1.2, label="reference")
     for index, (label, frame) in enumerate(frames.items()):
         style = _style(label, reference, index)
-        n = _decimation(metadata, label, controller)
+        n = _sampling(metadata, label, controller)
         t = frame["time"].to_numpy()
         ax_path.plot(frame[f"{plant}.X"], frame[f"{plant}.Y"], label=label, **style)
-        tk, y_ref = _decided(frame, f"{controller}.y_ref", n)
+        tk, y_ref = _decided(frame, f"{controller}.y_ref", *n)
         Y_at = np.interp(tk, t, frame[f"{plant}.Y"].to_numpy())
         ax_err.plot(tk, Y_at - y_ref, label=label, **style)
         ax_psi.plot(t, np.degrees(frame[f"{plant}.psi"]), label=label, **style)
-        tk, cmd = _decided(frame, f"{controller}.delta_cmd", n)
+        tk, cmd = _decided(frame, f"{controller}.delta_cmd", *n)
         ax_steer.step(tk, np.degrees(cmd), where="post", label=label, **style)
         ax_steer.step(t, np.degrees(frame[f"{actuator}.delta"]), where="post", linestyle="--",
                       label="stepper output (dashed)" if index == 0 else None,
                       **{k: v for k, v in style.items() if k != "linewidth"}, linewidth=0.9)
         clearance = frame[f"{controller}.clearance"].to_numpy()
         if np.min(clearance) < 1e5:
-            tk, value = _decided(frame, f"{controller}.clearance", n)
+            tk, value = _decided(frame, f"{controller}.clearance", *n)
             ax_clear.plot(tk, value, label=label, **style)
-    tk, psi_ref = _decided(ref, f"{controller}.psi_ref", every)
+    tk, psi_ref = _decided(ref, f"{controller}.psi_ref", *every)
     ax_psi.step(tk, np.degrees(psi_ref), where="post", color="k", linestyle=":", linewidth=1.0, label="reference")
     # zoom on the reference run's steering where it moves fastest: the stepper's quantisation
     t = ref["time"].to_numpy()
@@ -181,7 +189,7 @@ def lateral_figure(frames: Mapping[str, object], reference: str, target: Path, t
         centre = int(np.argmax(np.abs(np.gradient(actual))))
         window = slice(max(0, centre - 15), min(len(t), centre + 15))
         inset = ax_steer.inset_axes([0.62, 0.55, 0.35, 0.4])
-        tk, cmd = _decided(ref, f"{controller}.delta_cmd", every)
+        tk, cmd = _decided(ref, f"{controller}.delta_cmd", *every)
         inset.step(tk, np.degrees(cmd), where="post", color="C3", linewidth=1.2)
         inset.step(t[window], actual[window], where="post", color="C0", linewidth=1.0)
         inset.set_xlim(t[window][0], t[window][-1])
@@ -197,11 +205,11 @@ def lateral_figure(frames: Mapping[str, object], reference: str, target: Path, t
         # no obstacle: show what the estimator sees instead (offset-free tracking)
         clear_title, clear_label = "(e) estimated disturbances", "[deg]"
         for index, (label, frame) in enumerate(frames.items()):
-            n = _decimation(metadata, label, controller)
+            n = _sampling(metadata, label, controller)
             style = {k: v for k, v in _style(label, reference, index).items() if k != "dashes"}  # dashes: the signal
             for name, dash in (("d_psi", "-"), ("d_delta", ":")):
                 if f"{controller}.{name}" in frame:
-                    tk, value = _decided(frame, f"{controller}.{name}", n)
+                    tk, value = _decided(frame, f"{controller}.{name}", *n)
                     ax_clear.step(tk, np.degrees(value), where="post", linestyle=dash,
                                   label=f"{name} ({'solid' if dash == '-' else 'dotted'})" if index == 0 else None,
                                   **style)

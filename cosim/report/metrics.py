@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.master.participant import sampled_participants
 from cosim.report.signals import overshoot_of, settling_time_of
 
 LIMIT_TOLERANCE = 1e-6  # an input within this of its bound counts as "at the limit"
@@ -46,12 +47,17 @@ class MetricKind:
 
 
 def _samples(frame, system, controller: str, after: float) -> tuple[np.ndarray, np.ndarray]:
-    """Row indices (into ``frame``) of controller outputs and of the measurements they used."""
+    """Row indices (into ``frame``) of controller outputs and of the measurements they used: the
+    same rows for a sampled controller (its command in the row of its sample); for a controller
+    recorded as FMI says (an FMU without cosim's annotation, or one stepped every n T_s), the
+    command computed at t_k is in the row n steps later."""
     factor = system.decimation.get(controller, 1) if system is not None else 1
+    in_its_row = system is None or controller in sampled_participants(system)
     times = frame["time"]
-    rows = np.arange(0, len(times) - factor, factor)  # the controller's samples, the stop time excluded
-    keep = times[rows] >= after - 1e-9
-    return rows[keep], rows[keep]
+    measured = np.arange(0, len(times) - factor, factor)  # the controller's samples, the stop time excluded
+    keep = times[measured] >= after - 1e-9
+    measured = measured[keep]
+    return (measured if in_its_row else measured + factor), measured
 
 
 def _percentile(values: np.ndarray, q: float) -> float:

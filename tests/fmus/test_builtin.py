@@ -25,11 +25,7 @@ def sources(tmp_path, monkeypatch):
     real = resources.data_dir
     monkeypatch.setattr(resources, "data_dir", lambda name: copy if name == "fmus" else real(name))
     monkeypatch.setattr(resources, "build_dir", lambda: tmp_path / "cache")
-    for cached in (builtin._resolve, builtin.source_digest, builtin.builtin_names):
-        cached.cache_clear()
     yield copy
-    for cached in (builtin._resolve, builtin.source_digest, builtin.builtin_names):
-        cached.cache_clear()
 
 
 RUN = """\
@@ -46,12 +42,9 @@ def test_a_builtin_fmu_is_built_on_first_use_and_again_when_its_sources_change(s
     assert built == tmp_path / "cache" / "VehicleLongitudinal.fmu" and built.is_file()
     assert built.with_name("VehicleLongitudinal.fmu.sources").read_text() == builtin.source_digest()
     first = built.stat().st_mtime_ns
-    builtin._resolve.cache_clear()
     assert builtin.builtin_fmu("VehicleLongitudinal") == built and built.stat().st_mtime_ns == first  # current
     model = sources / "VehicleLongitudinal" / "model.c"
-    model.write_text(model.read_text() + "\n/* edited */\n")
-    builtin._resolve.cache_clear()
-    builtin.source_digest.cache_clear()
+    model.write_text(model.read_text() + "\n/* edited */\n")  # seen by this process: no cache to clear
     assert builtin.builtin_fmu("builtin:VehicleLongitudinal") == built and built.stat().st_mtime_ns != first
     with zipfile.ZipFile(built) as archive:
         assert archive.read("sources/model.c").endswith(b"/* edited */\n")
@@ -94,7 +87,6 @@ def test_the_prebuilt_fmu_is_used_while_its_sources_are_current(sources, tmp_pat
     assert not (tmp_path / "cache" / "StepperActuator.fmu").exists()
 
     (prebuilt / builtin.PREBUILT_STAMP).write_text("0" * 64 + "\n")  # built from other sources
-    builtin._resolve.cache_clear()
     assert builtin.builtin_fmu("builtin:StepperActuator") == tmp_path / "cache" / "StepperActuator.fmu"
 
     (prebuilt / builtin.PREBUILT_STAMP).write_text(builtin.source_digest() + "\n")
@@ -104,7 +96,6 @@ def test_the_prebuilt_fmu_is_used_while_its_sources_are_current(sources, tmp_pat
     with zipfile.ZipFile(stripped, "w") as archive:
         for info, data in members:
             archive.writestr(info, data)
-    builtin._resolve.cache_clear()
     assert builtin.builtin_fmu("builtin:StepperActuator-fmi3") == tmp_path / "cache" / "StepperActuator-fmi3.fmu"
 
 

@@ -2,9 +2,10 @@
 
 A copy of the checkout's tracked files gets the prebuilt FMUs (``cosim build-fmus --prebuilt``:
 every plant and the stepping loop for every platform, zig), ``python -m build`` makes the sdist
-and the wheel from it (the wheel from the sdist, as PyPI users get it), the wheel is installed into
-a fresh venv in a temporary folder, and the commands a new user types first run there in an empty
-folder with their own cache folder: with the machine's C compiler, and without one.
+and the wheel from it (the wheel from the sdist, as PyPI users get it), or a release job's dist
+folder is given (``$COSIM_RELEASE_DIST``); the wheel is installed into a fresh venv in a temporary
+folder, and the commands a new user types first run there in an empty folder with their own
+cache folder: with the machine's C compiler, and without one.
 """
 
 from __future__ import annotations
@@ -33,24 +34,33 @@ def _ok(done: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
     return done
 
 
-@pytest.fixture(scope="module")
-def release(tmp_path_factory):
+def _built(root: Path, clean: dict) -> Path:
+    """A copy of the checkout's files, with the prebuilt FMUs made by its own cosim (its fmus/ is
+    the source), built into sdist and wheel (the wheel from the sdist) in ``root/dist``."""
     require_module("build", "building the sdist and the wheel")
     require_module("ziglang", "the prebuilt FMUs of every platform")
-    root = tmp_path_factory.mktemp("release")
     tree = root / "src"
     files = _ok(_run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"], ROOT)).stdout
     for name in filter(None, files.split("\0")):
         if (ROOT / name).is_file():
             (tree / name).parent.mkdir(parents=True, exist_ok=True)
             (tree / name).write_bytes((ROOT / name).read_bytes())
-    clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "COSIM_CACHE")}
-    # the prebuilt FMUs, made by the copy's own cosim (its fmus/ is the source)
     _ok(_run([sys.executable, "-c", "import sys; from cosim.cli import main; sys.exit(main(sys.argv[1:]))",
               "build-fmus", "--prebuilt"], tree, dict(clean, PYTHONPATH=str(tree))))
     _ok(_run([sys.executable, "-m", "build", "--outdir", str(root / "dist"), str(tree)], root, clean))
-    wheel = next((root / "dist").glob("cosim_fmu-*.whl"))
-    sdist = next((root / "dist").glob("cosim_fmu-*.tar.gz"))
+    return root / "dist"
+
+
+@pytest.fixture(scope="module")
+def release(tmp_path_factory):
+    """The release's sdist and wheel: ``$COSIM_RELEASE_DIST`` (the folder a release job built, so
+    that what is checked is what is published), else built here from a copy of the checkout."""
+    root = tmp_path_factory.mktemp("release")
+    clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "COSIM_CACHE")}
+    given = os.environ.get("COSIM_RELEASE_DIST")
+    dist = Path(given).resolve() if given else _built(root, clean)
+    wheel = next(dist.glob("cosim_fmu-*.whl"))
+    sdist = next(dist.glob("cosim_fmu-*.tar.gz"))
     venv = root / "venv"
     _ok(_run([sys.executable, "-m", "venv", str(venv)], root, clean))
     _ok(_run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", str(wheel)], root, clean))

@@ -5,6 +5,7 @@ import math
 import textwrap
 from dataclasses import dataclass
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -71,6 +72,8 @@ def test_failure_at_step_700_of_1000_leaves_700_steps_and_the_error(built_fmus, 
     assert len(frame) == 701  # t = 0 and the 700 completed steps
     assert frame["time"].iloc[-1] == pytest.approx(70.0)
     assert frame["plant.v"].iloc[-1] > 5.0
+    # the row of t = 70 s holds the plant at 70 s and no command: the controller failed computing it
+    assert np.isnan(frame["ctrl.u"].iloc[-1]) and (frame["ctrl.u"].iloc[:-1] == 0.5).all()
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "failed" and meta["steps_completed"] == 700 and meta["rows_recorded"] == 701
     assert meta["error"]["type"] == "ControllerError" and "sensor fusion" in meta["error"]["message"]

@@ -64,3 +64,53 @@ def test_sampled_outputs_are_marked_in_the_fmus_cosim_exports(built_fmus, tmp_pa
     assert read_fmu_info(packaged).sampled_outputs
     assert not read_fmu_info(built_fmus["VehicleLongitudinal"]).sampled_outputs
     assert not read_fmu_info(built_fmus["VehicleLongitudinal-fmi3"]).sampled_outputs
+
+
+def _without_annotation(fmu, out):
+    """The FMU as a tool other than cosim writes it: no cosim annotation, recorded as FMI says."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as archive:
+        members = [(i, archive.read(i)) for i in archive.infolist()]
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as archive:
+        for info, data in members:
+            if info.filename == "modelDescription.xml":
+                text = data.decode()
+                start, end = text.index("<VendorAnnotations>"), text.index("</VendorAnnotations>")
+                data = (text[:start] + text[end + len("</VendorAnnotations>"):]).encode()
+            archive.writestr(info, data)
+    return out
+
+
+@pytest.mark.parametrize("step, annotated", [(0.1, True), (0.1, False), (0.2, True), (0.2, False)])
+def test_metrics_pair_each_command_with_the_measurement_it_was_computed_from(built_fmus, tmp_path, step, annotated):
+    """Whether a controller FMU's command is in the row of its sample (cosim's annotation, stepped
+    at T_s) or later (no annotation, or stepped every n T_s: FMI's rule), the metrics' sample rows
+    pair it with the measurement it was computed from: replaying the controller on the measured
+    rows gives the decided rows' commands."""
+    from cosim.export.controller_fmu import build_controller_fmu
+    from cosim.master.participant import sampled_participants
+    from cosim.report.metrics import _samples
+    from cosim.scenario import parse_run_text
+    from cosim.system import build_system
+
+    parameters = {"kp": 0.8, "ki": 0.15, "u_min": -4.0, "u_max": 3.0, "sample_period": step}
+    fmu = build_controller_fmu("pi_speed", tmp_path / "pi.fmu", parameters)
+    if not annotated:
+        fmu = _without_annotation(fmu, tmp_path / "pi-plain.fmu")
+    text = (SCENARIOS / "demo_pi_speed.yaml").read_text()
+    block = "    controller: pi_speed\n    parameters: {kp: 0.8, ki: 0.15, u_min: -4.0, u_max: 3.0}\n"
+    assert block in text
+    text = text.replace(block, f'    fmu: "{fmu}"\n    step: {step}\n')
+    system = build_system(parse_run_text(text, SCENARIOS / "demo_pi_speed.yaml"))
+    assert ("ctrl" in sampled_participants(system)) == (annotated and step == 0.1)
+    result = run_system(system)
+    assert result.ok, result.error
+    frame = result.frame
+    decided, measured = _samples(frame, system, "ctrl", 0.0)
+    assert len(decided) == 600 * 0.1 / step
+    replay = controllers.create("pi_speed", parameters)
+    replay.reset()
+    expected = [replay.step(t, {"v": v, "v_ref": r, "theta": th})["u"] for t, v, r, th in
+                frame[["time", "plant.v", "road.v_ref", "road.theta"]].to_numpy()[measured]]
+    np.testing.assert_allclose(frame["ctrl.u"].to_numpy()[decided], expected, rtol=0, atol=1e-12)
