@@ -153,3 +153,27 @@ def test_without_a_c_compiler_the_prebuilt_fmus_run(release, tmp_path):
     assert not (tmp_path / "cache" / "fmus" / "BicycleLateral.fmu").exists()
     failed = _run(["cosim", "build-fmus", "VehicleLongitudinal"], user, env)
     assert failed.returncode == 1 and "no C compiler found" in failed.stderr, failed.stderr
+
+
+def test_a_wheel_without_prebuilt_fmus_builds_a_plant_on_first_use(release, tmp_path):
+    """As from a wheel built without ``--prebuilt`` (here: the installed wheel's prebuilt stamp moved
+    aside, so its prebuilt FMUs do not count): the first run naming a plant builds it into the
+    user's cache, saying so once; the next run uses it."""
+    site = next((release["venv"] / "lib").glob("python3*/site-packages"))
+    stamp = site / "cosim" / "_data" / "fmus" / "prebuilt" / "SOURCES.sha256"
+    env = dict(release["env"], COSIM_CACHE=str(tmp_path / "cache"))
+    (tmp_path / "mine.yaml").write_text(
+        "kind: run\ntime: {start: 0.0, stop: 2.0, step: 0.1}\n"
+        "participants:\n  car: {fmu: 'builtin:VehicleLongitudinal', parameters: {v0: 12.0}}\nrecord: [car.v]\n")
+    aside = stamp.with_name("SOURCES.sha256.aside")
+    stamp.rename(aside)
+    try:
+        first = _ok(_run(["cosim", "run", "mine.yaml", "--out", "a", "-q"], tmp_path, env))
+        built = tmp_path / "cache" / "fmus" / "VehicleLongitudinal.fmu"
+        assert f"cosim: building VehicleLongitudinal from cosim's sources into {built.parent} (first use)" \
+            in first.stderr, first.stderr
+        second = _ok(_run(["cosim", "run", "mine.yaml", "--out", "b", "-q"], tmp_path, env))
+        assert "building" not in second.stderr
+        assert json.loads((tmp_path / "b" / "run.json").read_text())["fmus"]["car"]["path"] == str(built)
+    finally:
+        aside.rename(stamp)
