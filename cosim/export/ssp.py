@@ -274,13 +274,10 @@ def _own_plant(fmu: Path, platforms: str) -> Path | None:
 
 def _has_binaries(fmu: Path, platforms: str, fmi_version: int) -> bool:
     """Does ``fmu`` already have a binary for each of ``platforms``?"""
-    import zipfile
-
+    from cosim.fmubuild.binaries import fmu_binaries
     from cosim.fmubuild.platforms import resolve_platforms
 
-    with zipfile.ZipFile(fmu) as archive:
-        folders = {name.split("/")[1] for name in archive.namelist()
-                   if name.startswith("binaries/") and name.count("/") >= 2 and not name.endswith("/")}
+    folders = fmu_binaries(fmu)
     return all(p.folder(fmi_version) in folders for p in resolve_platforms(platforms))
 
 

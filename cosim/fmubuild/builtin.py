@@ -21,7 +21,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import sys
-import zipfile
 from functools import lru_cache
 from pathlib import Path
 
@@ -145,11 +144,10 @@ def _locked(folder: Path):
 
 def has_native_binary(fmu: Path, fmi_version: int) -> bool:
     """Does the FMI ``fmi_version`` FMU have a binary for this machine (its platform folder)?"""
+    from cosim.fmubuild.binaries import fmu_binaries
     from cosim.fmubuild.platforms import native_platform
 
-    folder = native_platform().folder(fmi_version)
-    with zipfile.ZipFile(fmu) as archive:
-        return any(n.startswith(f"binaries/{folder}/") and not n.endswith("/") for n in archive.namelist())
+    return native_platform().folder(fmi_version) in fmu_binaries(fmu)
 
 
 def source_digest() -> str:
