@@ -9,6 +9,7 @@ import zipfile
 
 import pytest
 from project import ROOT
+from ssp_tools import rewrite
 
 from cosim import resources
 from cosim.fmubuild import builtin
@@ -91,11 +92,8 @@ def test_the_prebuilt_fmu_is_used_while_its_sources_are_current(sources, tmp_pat
 
     (prebuilt / builtin.PREBUILT_STAMP).write_text(builtin.source_digest() + "\n")
     stripped = prebuilt / "StepperActuator-fmi3.fmu"  # no binary for this machine
-    with zipfile.ZipFile(stripped) as archive:
-        members = [(i, archive.read(i)) for i in archive.infolist() if not i.filename.startswith("binaries/")]
-    with zipfile.ZipFile(stripped, "w") as archive:
-        for info, data in members:
-            archive.writestr(info, data)
+    binaries = tuple(n for n in zipfile.ZipFile(stripped).namelist() if n.startswith("binaries/"))
+    rewrite(stripped, tmp_path / "stripped.fmu", drop=binaries).replace(stripped)
     assert builtin.builtin_fmu("builtin:StepperActuator-fmi3") == tmp_path / "cache" / "StepperActuator-fmi3.fmu"
 
 

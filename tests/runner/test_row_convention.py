@@ -5,6 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from project import SCENARIOS
+from ssp_tools import rewrite
 
 import controllers
 from cosim.runner import run_system
@@ -70,16 +71,9 @@ def _without_annotation(fmu, out):
     """The FMU as a tool other than cosim writes it: no cosim annotation, recorded as FMI says."""
     import zipfile
 
-    with zipfile.ZipFile(fmu) as archive:
-        members = [(i, archive.read(i)) for i in archive.infolist()]
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as archive:
-        for info, data in members:
-            if info.filename == "modelDescription.xml":
-                text = data.decode()
-                start, end = text.index("<VendorAnnotations>"), text.index("</VendorAnnotations>")
-                data = (text[:start] + text[end + len("</VendorAnnotations>"):]).encode()
-            archive.writestr(info, data)
-    return out
+    text = zipfile.ZipFile(fmu).read("modelDescription.xml").decode()
+    start, end = text.index("<VendorAnnotations>"), text.index("</VendorAnnotations>") + len("</VendorAnnotations>")
+    return rewrite(fmu, out, replace={"modelDescription.xml": (text[:start] + text[end:]).encode()})
 
 
 @pytest.mark.parametrize("step, annotated", [(0.1, True), (0.1, False), (0.2, True), (0.2, False)])
