@@ -355,6 +355,12 @@ def _seconds(text: str) -> float:
     return value
 
 
+def _png_file(text: str) -> str:
+    if not text.lower().endswith(".png"):
+        raise argparse.ArgumentTypeError(f"the figure is a PNG image: expected a file name ending in .png, got {text!r}")
+    return text
+
+
 def _count(text: str) -> int:
     try:
         value = int(text)
@@ -566,7 +572,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rel", type=float, default=1e-3, help="relative tolerance (default 1e-3)")
     p.add_argument("--abs", type=float, default=1e-6, help="absolute tolerance in the signal's unit (default 1e-6)")
     p.add_argument("--time", type=float, default=0.0, help="time-shift tolerance [s] (default 0)")
-    p.add_argument("--plot", metavar="PNG", help="when outside the band: write the overlay of A, its band and B")
+    p.add_argument("--plot", metavar="PNG", type=_png_file,
+                   help="when outside the band: write the overlay of A, its band and B (a .png file)")
     p.add_argument("--quiet", "-q", action="store_true", help="print only the reason of a failure")
     p.set_defaults(func=_cmd_diff)
 

@@ -15,6 +15,12 @@ repeated event times included; else by linear interpolation), the window in time
 (the samples within ``+-time``). A NaN matches a NaN and nothing else. A sample outside
 ``[lower, upper]`` is an outlier; the comparison reports, per signal, how many there are, the
 first and last time, and the largest distance outside the band.
+
+A reference judges only what it covers, so it is checked first (:func:`check_reference`): its
+times are finite and non-decreasing, no time holds more than two rows (an event's left and right
+limits), and it spans the compared series' times (``[t[0], t[-1]]``, to 1 ns). A reference that
+fails is an :class:`InvalidSeriesError`, never a pass: 501 samples at ``t = 0`` would otherwise
+"cover" nothing and leave nothing outside the band.
 """
 
 from __future__ import annotations
@@ -23,6 +29,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from cosim.errors import CosimError
+
+MAX_ROWS_AT_ONE_TIME = 2  # an event's left and right limits; more is a repeated row
+SPAN_SLACK = 1e-9  # [s] (relative to |t| above 1 s): a reference's end may differ from the series' by this
+
+
+class InvalidSeriesError(CosimError, ValueError):
+    """A time series that cannot be compared: NaN or unsorted times, a time repeated beyond an
+    event, or a reference that does not span the compared times."""
 
 
 @dataclass(frozen=True)
@@ -63,6 +79,50 @@ class SignalComparison:
         return f"{self.signal}: {self.outliers} of {self.samples} samples outside the band {span}, {beyond}"
 
 
+def series_problem(t: np.ndarray) -> str | None:
+    """Why the times ``t`` [s] are no time series (None when they are): empty, not finite, not
+    in order, or one time held by more than :data:`MAX_ROWS_AT_ONE_TIME` rows."""
+    t = np.asarray(t, dtype=float)
+    if t.size == 0:
+        return "it has no samples"
+    bad = ~np.isfinite(t)
+    if bad.any():
+        return f"its time column holds {t[bad][0]} (row {int(np.argmax(bad)) + 1})"
+    back = np.diff(t) < 0
+    if back.any():
+        row = int(np.argmax(back)) + 1
+        return f"its times are not in order (t = {t[row - 1]:g} s, then {t[row]:g} s at row {row + 1})"
+    times, counts = np.unique(t, return_counts=True)
+    if counts.max() > MAX_ROWS_AT_ONE_TIME:
+        at = int(np.argmax(counts))
+        return (f"t = {times[at]:g} s is held by {counts[at]} rows (at most {MAX_ROWS_AT_ONE_TIME}: an "
+                f"event's values before and after)")
+    return None
+
+
+def span_problem(t_ref: np.ndarray, t: np.ndarray, compared: str = "the compared series") -> str | None:
+    """Why the (valid) reference times ``t_ref`` do not span the times ``t`` (None when they do)."""
+    first, last = float(t[0]), float(t[-1])
+    if t_ref[0] > first + SPAN_SLACK * max(1.0, abs(first)) or t_ref[-1] < last - SPAN_SLACK * max(1.0, abs(last)):
+        return (f"it covers t in [{t_ref[0]:g}, {t_ref[-1]:g}] s, {compared} [{first:g}, {last:g}] s: "
+                f"samples without a reference would go unjudged")
+    return None
+
+
+def check_reference(t_ref: np.ndarray, t: np.ndarray, what: str = "the reference",
+                    compared: str = "the compared series") -> None:
+    """InvalidSeriesError unless ``t_ref`` is a time series that spans the time series ``t``
+    (both [s]); ``what`` and ``compared`` name the two in the message."""
+    t_ref, t = np.asarray(t_ref, dtype=float), np.asarray(t, dtype=float)
+    for times, name in ((t_ref, what), (t, compared)):
+        problem = series_problem(times)
+        if problem:
+            raise InvalidSeriesError(f"{name} cannot be compared: {problem}")
+    problem = span_problem(t_ref, t, compared)
+    if problem:
+        raise InvalidSeriesError(f"{what} cannot judge {compared}: {problem}")
+
+
 def band(t: np.ndarray, y_ref: np.ndarray, tolerance: Tolerance) -> tuple[np.ndarray, np.ndarray]:
     """``(lower, upper)`` of the band on the grid ``t`` around ``y_ref`` (given on ``t``); the
     time window is taken in time, so an irregular grid (fine steps around events, coarse ones
@@ -99,16 +159,16 @@ def _window_extreme(values: np.ndarray, first: np.ndarray, last: np.ndarray, pic
 
 def compare_signal(signal: str, t: np.ndarray, y: np.ndarray, t_ref: np.ndarray, y_ref: np.ndarray,
                    tolerance: Tolerance) -> SignalComparison:
-    """``y(t)`` against the band around ``y_ref(t_ref)``; the times both cover are compared. On
-    the same grid the samples are compared one to one (repeated times of events included);
-    otherwise the reference is interpolated. A NaN matches a NaN; against a number it is out."""
+    """``y(t)`` against the band around ``y_ref(t_ref)``. The reference must span ``t``
+    (:func:`check_reference`: InvalidSeriesError otherwise). On the same grid the samples are
+    compared one to one (repeated times of events included); otherwise the reference is
+    interpolated. A NaN matches a NaN; against a number it is out."""
     t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
     t_ref, y_ref = np.asarray(t_ref, dtype=float), np.asarray(y_ref, dtype=float)
+    check_reference(t_ref, t, f"the reference of {signal}", f"{signal}")
     if t.shape == t_ref.shape and np.array_equal(t, t_ref):
         reference = y_ref
     else:
-        inside = (t >= t_ref[0] - 1e-9) & (t <= t_ref[-1] + 1e-9)
-        t, y = t[inside], y[inside]
         reference = np.interp(t, t_ref, y_ref)
     lower, upper = band(t, reference, tolerance)
     with np.errstate(invalid="ignore"):

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import CosimError
-from cosim.validate.band import SignalComparison, Tolerance, compare_signal
+from cosim.validate.band import SignalComparison, Tolerance, compare_signal, series_problem
 from cosim.validate.criteria import resolve_signal
 
 INDEX = "baseline.json"
@@ -142,27 +142,41 @@ class Baseline:
 
 def compare_frames(reference, frame, signals: list[str], tolerance: Tolerance, note: str = "",
                    names: tuple[str, str] = ("the baseline", "this run")) -> RunComparison:
-    """Every signal of ``frame`` against ``reference`` within the band, and the run's length;
-    ``names``: how messages call the two (``cosim diff``: A and B)."""
+    """Every signal of ``frame`` against ``reference`` within the band, and the run's span;
+    ``names``: how messages call the two (``cosim diff``: A and B).
+
+    ``error`` when a side cannot be compared (no time column, NaN or unsorted times, a time
+    repeated beyond an event: :func:`~cosim.validate.band.series_problem`) or a signal is text;
+    ``fail`` when a signal is missing on one side, the two start or end at different times (the
+    samples the reference does not cover are never judged inside the band) or a sample is
+    outside the band."""
     for data, name in ((reference, names[0]), (frame, names[1])):
         if "time" not in data.columns:
             return RunComparison("error", f"{name} has no 'time' column", (), reference, tolerance)
-        missing = [s for s in signals if s not in data.columns]
-        if missing:
-            return RunComparison("error", f"not in {name}: {', '.join(missing)}", (), reference, tolerance)
-        text = [s for s in signals if data[s].dtype.kind not in "fiub"]
+        if data["time"].dtype.kind not in "fiu":
+            return RunComparison("error", f"{name} cannot be compared: its time column is not numeric "
+                                          f"(first value {data['time'].iloc[0]!r})" if len(data) else
+                                 f"{name} cannot be compared: it has no samples", (), reference, tolerance)
+        problem = series_problem(data["time"].to_numpy(dtype=float))
+        if problem:
+            return RunComparison("error", f"{name} cannot be compared: {problem}", (), reference, tolerance)
+        text = [s for s in signals if s in reference.columns and s in frame.columns and data[s].dtype.kind not in "fiub"]
         if text:
             return RunComparison("error", f"not numeric in {name} (no band for text): {', '.join(text)}", (),
                                  reference, tolerance)
+    problems = [f"not in {name}: {', '.join(missing)}" for data, name in ((reference, names[0]), (frame, names[1]))
+                if (missing := [s for s in signals if s not in data.columns])]
     t, t_ref = frame["time"].to_numpy(dtype=float), reference["time"].to_numpy(dtype=float)
-    if t.size == 0 or t_ref.size == 0:
-        return RunComparison("error", "no rows to compare", (), reference)
-    results = tuple(compare_signal(s, t, frame[s].to_numpy(dtype=float), t_ref, reference[s].to_numpy(dtype=float),
-                                   tolerance) for s in signals)
-    problems = [r.describe() for r in results if not r.passed]
-    ends = abs(t[-1] - t_ref[-1]) > max(tolerance.time, 1e-9)
-    if ends:
-        problems.insert(0, f"{names[1]} ends at t = {t[-1]:g} s, {names[0]} at {t_ref[-1]:g} s")
+    slack = max(tolerance.time, 1e-9)
+    for end, word in ((0, "starts"), (-1, "ends")):
+        if abs(t[end] - t_ref[end]) > slack:
+            problems.append(f"{names[1]} {word} at t = {t[end]:g} s, {names[0]} at {t_ref[end]:g} s")
+    covered = (t >= t_ref[0] - 1e-9) & (t <= t_ref[-1] + 1e-9)  # the band judges only what the reference spans
+    both = [s for s in signals if s in reference.columns and s in frame.columns]
+    results = () if not covered.any() else tuple(
+        compare_signal(s, t[covered], frame[s].to_numpy(dtype=float)[covered], t_ref,
+                       reference[s].to_numpy(dtype=float), tolerance) for s in both)
+    problems += [r.describe() for r in results if not r.passed]
     band = f"rel {tolerance.rel:g}, abs {tolerance.abs:g}, time {tolerance.time:g} s"
     if problems:
         return RunComparison("fail", "; ".join(problems) + f" (band: {band}){note}", results, reference, tolerance)

@@ -14,7 +14,10 @@ interpolate linearly, the others hold). Each FMU runs alone in cosim on that gri
 with the reference by fmpy's implementation of the Cross-Check's validation
 (``fmpy.util.validate_result``: a band around each reference signal of 20 of 1000 samples
 horizontally and 10 % of the signal's range vertically); the fraction of result samples outside
-the band must not exceed ``max_outliers`` (default 0: none). Verdicts:
+the band must not exceed ``max_outliers`` (default 0: none). The reference is checked first
+(:func:`cosim.validate.band.check_reference`): finite values, finite times in order, no time held
+by more than two rows (an event), and a span that covers the run's; a reference that fails is
+rejected, never a pass. Verdicts:
 
 * ``passed``: the run completed (or the FMU ended it, as the reference does) inside the band;
 * ``failed``: the run failed, or a signal left the band (the signals are named);
@@ -136,6 +139,26 @@ def _run_description(case: Case, options: dict, reference, step: float, toleranc
         record=tuple(f"fmu.{n}" for n in outputs), output_dir=None, formats=("csv",), lines={})
 
 
+def _reference_problem(reference) -> str | None:
+    """Why ``<Model>_ref.csv`` (fmpy's structured array) cannot judge a run, before it runs: its
+    times are no time series, or a value is not a finite number (None when it can)."""
+    from cosim.validate.band import series_problem
+
+    problem = series_problem(np.asarray(reference["time"], dtype=float))
+    if problem:
+        return problem
+    for name in reference.dtype.names[1:]:
+        try:
+            values = np.asarray(reference[name], dtype=float)
+        except (TypeError, ValueError):
+            return f"column '{name}' is not numeric"
+        bad = ~np.isfinite(values)
+        if bad.any():
+            row = int(np.argmax(bad))
+            return f"column '{name}' holds {values[row]} at t = {float(reference['time'][row]):g} s (row {row + 1})"
+    return None
+
+
 def _compare(frame, reference, max_outliers: float) -> tuple[float, list[str]]:
     """Fraction of samples outside the Cross-Check band (the worst signal), and the signals out."""
     from fmpy.util import validate_signal
@@ -182,6 +205,9 @@ def run_case(case: Case, out: Path, max_outliers: float = 0.0, tool_version: str
         reference = read_csv(str(case.file("_ref.csv")))
     except Exception as exc:  # fmpy raises plain Exceptions for invalid files
         return verdict("rejected", f"invalid or missing reference files: {exc}")
+    problem = _reference_problem(reference)
+    if problem:
+        return verdict("rejected", f"invalid reference {case.model}_ref.csv: {problem}")
     try:
         step = _grid_step(options, reference)
         tolerance = float(options["RelTol"]) if float(options.get("RelTol", 0)) > 0 else None
@@ -193,11 +219,20 @@ def run_case(case: Case, out: Path, max_outliers: float = 0.0, tool_version: str
     result = run_system(system, run_dir)
     if not result.ok:
         return verdict("failed", f"{type(result.error).__name__}: {result.error}", frame=result.frame)
+    from cosim.validate.band import span_problem
+
+    problem = span_problem(np.asarray(reference["time"], dtype=float), result.frame["time"].to_numpy(dtype=float),
+                           "the run")
+    if problem:
+        return verdict("rejected", f"invalid reference {case.model}_ref.csv: {problem}", frame=result.frame)
     outliers, out_of_band = _compare(result.frame, reference, max_outliers)
     if out_of_band:
         return verdict("failed", "outside the band: " + ", ".join(out_of_band), outliers, result.frame)
     end = result.metadata.get("termination")
     note = f" (the FMU ended the run at t = {end['time']:g} s)" if end else ""
+    unrecorded = [n for n in reference.dtype.names[1:] if f"fmu.{n}" not in result.frame.columns]
+    if unrecorded:  # the reference's columns that are no output of the FMU: said, not silently passed
+        note += f"; not compared (no output of the FMU): {', '.join(unrecorded[:5])}"
     return verdict("passed", f"{len(result.frame)} samples inside the band{note}", outliers, result.frame)
 
 

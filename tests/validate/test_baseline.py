@@ -154,3 +154,146 @@ def test_the_baseline_signals_are_checked_before_any_run(built_fmus, tmp_path):
     with pytest.raises(ConfigError, match=r"baseline.signals: no recorded signal 'plant.vv'"):
         run_suite(path, tmp_path / "out", workers=0, save_baseline=tmp_path / "b")
     assert not (tmp_path / "b" / "baseline.json").exists()
+
+
+# -- what cannot be compared is never a pass (issue 25 items 4, 6, 19) ---------------------------
+
+
+@pytest.fixture
+def two_runs(built_fmus, tmp_path):
+    """A (the reference) and B: the same PI run twice; its results.csv and run.json in each."""
+    fmu = built_fmus["VehicleLongitudinal"]
+    return _step_run(tmp_path, fmu, "a", 2.0), _step_run(tmp_path, fmu, "b", 2.0)
+
+
+def _results_file(folder, name, change):
+    """``folder``'s results changed by ``change`` (a DataFrame -> DataFrame), as NAME.csv beside it."""
+    path = folder.parent / f"{name}.csv"
+    change(pd.read_csv(folder / "results.csv")).to_csv(path, index=False)
+    return path
+
+
+def test_cosim_diff_fails_on_a_signal_that_one_side_lacks(two_runs, capsys):
+    a, b = two_runs
+    only_v = _results_file(b, "only_v", lambda f: f[["time", "plant.v"]])  # B lacks 2 of A's 3 signals
+    assert main(["diff", str(a), str(only_v)]) == 1
+    captured = capsys.readouterr()
+    assert "plant.v     ok" in captured.out and "road.v_ref  MISSING  only in A" in captured.out
+    assert f"not in B ({only_v}): road.v_ref, ctrl.u" in captured.err and "inside the band" not in captured.err
+    assert main(["diff", str(only_v), str(a)]) == 1  # the other way round: A lacks B's signals
+    assert f"not in A ({only_v}): road.v_ref, ctrl.u" in capsys.readouterr().err
+    assert main(["diff", str(a), str(only_v), "--signals", "plant.v"]) == 0  # excluded on purpose: compared alone
+    assert "1 signals inside the band" in capsys.readouterr().out
+    assert main(["diff", str(a), str(only_v), "--signals", "plant.v", "ctrl.u"]) == 1  # named, on one side only
+    assert f"not in B ({only_v}): ctrl.u" in capsys.readouterr().err
+    assert main(["diff", str(a), str(only_v), "--signals", "plant.w"]) == 1  # on neither side
+    assert "no recorded signal 'plant.w'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind, change, message", [
+    ("every sample at t = 0", lambda f: f.assign(time=0.0),
+     "A ({}) cannot be compared: t = 0 s is held by 1001 rows"),
+    ("unsorted", lambda f: f.iloc[::-1], "A ({}) cannot be compared: its times are not in order"),
+    ("a NaN time", lambda f: f.assign(time=f.time.where(f.index != 3)), "A ({}) cannot be compared: its time column "
+                                                                         "holds nan (row 4)"),
+])
+def test_cosim_diff_refuses_a_reference_that_is_no_time_series(two_runs, capsys, kind, change, message):
+    a, b = two_runs
+    reference = _results_file(a, "reference", change)
+    assert main(["diff", str(reference), str(b)]) == 1
+    err = capsys.readouterr().err
+    assert f"cosim diff: error: {message.format(reference)}" in err, err
+
+
+@pytest.mark.parametrize("kind, change, message", [
+    ("ending early", lambda f: f[f.time <= 5.0], "B ({b}) ends at t = 10 s, A ({a}) at 5 s"),
+    ("starting late", lambda f: f[f.time >= 1.0], "B ({b}) starts at t = 0 s, A ({a}) at 1 s"),
+    ("one sample", lambda f: f.iloc[:1], "B ({b}) ends at t = 10 s, A ({a}) at 0 s"),
+])
+def test_cosim_diff_fails_where_the_reference_does_not_cover_b(two_runs, capsys, kind, change, message):
+    a, b = two_runs
+    reference = _results_file(a, "reference", change)
+    assert main(["diff", str(reference), str(b)]) == 1
+    err = capsys.readouterr().err
+    assert message.format(a=reference, b=b) in err and "inside the band (" not in err, err
+
+
+def _rewrite_baseline(base, label, change):
+    index = json.loads((base / "baseline.json").read_text())
+    path = base / index["runs"][label]["file"]
+    change(pd.read_parquet(path)).to_parquet(path, index=False)
+
+
+def test_the_baseline_comparison_refuses_what_cannot_judge_a_run(saved, tmp_path):
+    """``--baseline``: a baseline series at one time is an error, one that ends early or lacks
+    a signal of the run's baseline a failure; never a pass."""
+    path, base = saved
+    _rewrite_baseline(base, "gain=soft,mass=1200", lambda f: f.assign(time=0.0))
+    _rewrite_baseline(base, "gain=soft,mass=1800", lambda f: f[f.time <= 10.0])
+    _rewrite_baseline(base, "gain=firm,mass=1200", lambda f: f[f.time >= 1.0])
+    index = json.loads((base / "baseline.json").read_text())
+    entry = index["runs"]["gain=firm,mass=1800"]
+    entry["signals"].append("plant.a")  # a signal the baseline has and the run does not record
+    frame = pd.read_parquet(base / entry["file"])
+    frame.assign(**{"plant.a": 0.0}).to_parquet(base / entry["file"], index=False)
+    (base / "baseline.json").write_text(json.dumps(index))
+    result = run_suite(path, tmp_path / "again", workers=0, baseline=base)
+    verdicts = {v.run: v for v in result.verdicts if v.criterion == "baseline"}
+    assert not result.passed
+    assert verdicts["gain=soft,mass=1200"].status == "error"
+    assert "the baseline cannot be compared: t = 0 s is held by 201 rows" in verdicts["gain=soft,mass=1200"].message
+    assert verdicts["gain=soft,mass=1800"].status == "fail"
+    assert verdicts["gain=soft,mass=1800"].message.startswith("this run ends at t = 20 s, the baseline at 10 s")
+    assert verdicts["gain=firm,mass=1200"].status == "fail"
+    assert verdicts["gain=firm,mass=1200"].message.startswith("this run starts at t = 0 s, the baseline at 1 s")
+    assert verdicts["gain=firm,mass=1800"].status == "fail"
+    assert verdicts["gain=firm,mass=1800"].message.startswith("not in this run: plant.a")
+
+
+def _junk(tmp_path, name, content: bytes):
+    path = tmp_path / name
+    path.write_bytes(content)
+    return path
+
+
+@pytest.mark.parametrize("kind, make, message", [
+    ("an empty CSV", lambda p: _junk(p, "empty.csv", b""), "empty.csv: cannot be read as results: No columns"),
+    ("a junk Parquet file", lambda p: _junk(p, "junk.parquet", b"PAR1 not really"),
+     "junk.parquet: cannot be read as results: "),
+    ("binary bytes", lambda p: _junk(p, "binary.csv", b"time,x\n\xff\xfe,1\n"), "binary.csv: not UTF-8 text"),
+    ("a CSV without a time column", lambda p: _junk(p, "notime.csv", b"t,plant.v\n0,1\n1,2\n"),
+     "notime.csv: no 'time' column (columns: t, plant.v)"),
+    ("a non-numeric time", lambda p: _junk(p, "text.csv", b"time,plant.v\nnoon,1\nlater,2\n"),
+     "text.csv) cannot be compared: its time column is not numeric (first value 'noon')"),
+    ("a header only", lambda p: _junk(p, "header.csv", b"time,plant.v\n"), "header.csv) cannot be compared: it has no "
+                                                                           "samples"),
+    ("a folder without results", lambda p: (p / "nothing").mkdir() or p / "nothing", "nothing: no results"),
+])
+def test_cosim_diff_of_unreadable_results_is_one_line(two_runs, tmp_path, kind, make, message):
+    from cosim_process import run
+
+    a, _ = two_runs
+    result = run("diff", str(a), str(make(tmp_path)))
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith("cosim diff: error: ") and message in line, line
+
+
+def test_cosim_diff_checks_the_plot_path_before_comparing(two_runs, tmp_path):
+    from cosim_process import run
+
+    a, b = two_runs
+    shifted = _results_file(b, "shifted", lambda f: f.assign(**{"plant.v": f["plant.v"] + 1.0}))
+    usage = run("diff", str(a), str(shifted), "--plot", str(tmp_path / "x.csv"))
+    assert usage.returncode == 2 and "argument --plot: the figure is a PNG image" in usage.stderr
+    assert not (tmp_path / "x.csv").exists()
+    for plot, message in ((tmp_path / "missing" / "x.png", "the folder"), (tmp_path, "ending in .png")):
+        result = run("diff", str(a), str(shifted), "--plot", str(plot))
+        assert result.returncode in (1, 2) and "Traceback" not in result.stderr, result.stderr
+        assert message in result.stderr.strip().splitlines()[-1]
+    from cosim.validate.diff import DiffError, diff_results
+
+    with pytest.raises(DiffError, match=r"--plot .*x\.svg: the overlay is a PNG image"):  # the Python API too
+        diff_results(a, shifted, None, 1e-3, 1e-6, 0.0, plot=tmp_path / "x.svg")
+    assert run("diff", str(a), str(shifted), "--plot", str(tmp_path / "ok.png")).returncode == 1
+    assert (tmp_path / "ok.png").stat().st_size > 10_000

@@ -7,6 +7,7 @@ import json
 import shutil
 import xml.etree.ElementTree as ET
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -61,6 +62,49 @@ def test_a_result_outside_the_band_fails_with_the_signal_named(zoo_tree, tmp_pat
     assert verdict["status"] == "failed" and verdict["reason"].startswith("outside the band: h (")
     # with enough outliers allowed it passes: the band is the Cross-Check's, the limit is ours
     assert run_crosscheck(tmp_path / "tree", tmp_path / "out2", max_outliers=0.99)[0].status == "passed"
+
+
+def _all_at_zero(f):
+    return f.assign(time=0.0, **{c: 99.0 for c in f.columns[1:]})  # the issue's case: "501 samples inside"
+
+
+REFERENCES_THAT_CANNOT_JUDGE = {
+    "every sample at t = 0": (_all_at_zero, "t = 0 s is held by 301 rows (at most 2"),
+    "a row three times": (lambda f: pd.concat([f.iloc[:10], f.iloc[[10, 10, 10]], f.iloc[11:]]),
+                          "t = 0.1 s is held by 3 rows"),
+    "unsorted": (lambda f: f.iloc[[0, 2, 1, *range(3, len(f))]], "its times are not in order (t = 0.02 s, then 0.01"),
+    "a NaN time": (lambda f: f.assign(time=f.time.where(f.index != 5)), "its time column holds nan (row 6)"),
+    "a NaN value": (lambda f: f.assign(h=f.h.where(f.index != 7)), "column 'h' holds nan at t = 0.07 s"),
+    "one sample": (lambda f: f.iloc[:1], "it covers t in [0, 0] s, the run [0, 3] s"),
+    "ending early": (lambda f: f[f.time <= 1.5], "it covers t in [0, 1.5] s, the run [0, 3] s"),
+    "starting late": (lambda f: f[f.time >= 0.5], "it covers t in [0.5, 3] s, the run [0, 3] s"),
+}
+
+
+@pytest.mark.parametrize("kind", list(REFERENCES_THAT_CANNOT_JUDGE))
+def test_a_reference_that_cannot_judge_the_run_is_rejected_never_passed(zoo_tree, tmp_path, capsys, kind):
+    change, reason = REFERENCES_THAT_CANNOT_JUDGE[kind]
+    folder = _one_case(zoo_tree, tmp_path, "ZooBouncingBall")
+    path = folder / "ZooBouncingBall_ref.csv"
+    change(pd.read_csv(path)).to_csv(path, index=False, na_rep="nan")
+    assert main(["crosscheck", str(tmp_path / "tree"), "--out", str(tmp_path / "out"), "--strict"]) == 1
+    (verdict,) = json.loads((tmp_path / "out" / "crosscheck.json").read_text())
+    assert verdict["status"] == "rejected", verdict
+    assert verdict["reason"].startswith("invalid reference ZooBouncingBall_ref.csv: ") and reason in verdict["reason"]
+    assert "0 passed, 0 failed, 1 rejected" in capsys.readouterr().out
+
+
+def test_the_band_refuses_a_reference_that_does_not_span_the_compared_times():
+    """The shared band (cosim diff, --baseline) refuses what the Cross-Check rejects."""
+    from cosim.validate.band import InvalidSeriesError, Tolerance, compare_signal
+
+    t = np.linspace(0.0, 10.0, 101)
+    with pytest.raises(InvalidSeriesError, match=r"held by 101 rows"):
+        compare_signal("x", t, np.ones_like(t), np.zeros_like(t), np.full_like(t, 99.0), Tolerance())
+    with pytest.raises(InvalidSeriesError, match=r"covers t in \[0, 5\] s, x \[0, 10\] s"):
+        compare_signal("x", t, t, t[:51], t[:51], Tolerance())
+    with pytest.raises(InvalidSeriesError, match=r"x cannot be compared: its times are not in order"):
+        compare_signal("x", t[::-1], t, t, t, Tolerance())
 
 
 def test_cases_cosim_cannot_run_are_rejected_with_the_reason(zoo_tree, tmp_path):
