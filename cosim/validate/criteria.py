@@ -10,6 +10,11 @@ Grammar (whitespace-insensitive)::
     factor     := number | SIGNAL | 'abs' '(' signal ')' | '(' signal ')' | '-' factor
     SIGNAL     := participant.variable, or a bare variable name if it is unique in the run
 
+Parentheses, ``abs(...)`` and unary minus signs nest at most :data:`MAX_NESTING` levels deep, and
+a criterion is at most :data:`MAX_LENGTH` characters long (beyond either: a CriterionError naming
+the bound, never a RecursionError); a chain of terms (``a + b - c ...``, ``a * b / c ...``) is
+read and evaluated in one pass, left to right, in time linear in its length.
+
 Vocabulary (every aggregate reduces a signal over the evaluation window to one number):
 
 ============================  ============================================================
@@ -43,10 +48,14 @@ import numpy as np
 
 from cosim.report.signals import overshoot_of, settling_time_of, time_above
 
+MAX_NESTING = 50  # levels of parentheses, abs() and unary minus signs in one criterion
+MAX_LENGTH = 100_000  # characters of one criterion
+_SHOWN = 80  # characters of a long criterion quoted in a message
+
 _COMPARISONS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 _TOKEN = re.compile(r"\s*(?:(?P<number>\d+(?:\.\d*)?(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)"
                     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_.\[\]]*)?)"
-                    r"|(?P<op><=|>=|[-+*/(),<>=]))")
+                    r"|(?P<op><=|>=|[-+*/(),<>=])|(?P<bad>\S))")
 
 
 class CriterionError(ValueError):
@@ -73,10 +82,12 @@ class Unary:
 
 
 @dataclass(frozen=True)
-class Binary:
-    op: str
-    left: object
-    right: object
+class Chain:
+    """``first op operand op operand ...`` of one precedence level (``+ -`` or ``* /``),
+    evaluated left to right: a flat tree however long the chain."""
+
+    first: object
+    rest: tuple[tuple[str, object], ...]
 
 
 @dataclass(frozen=True)
@@ -132,22 +143,25 @@ VOCABULARY: dict[str, _Function] = {
 # -- parser ----------------------------------------------------------------------------------
 
 
+def shown(text: str) -> str:
+    """A criterion as messages quote it: whole, or its start and end when it is long."""
+    return text if len(text) <= _SHOWN else f"{text[:_SHOWN - 20]} ... {text[-15:]}"
+
+
 class _Parser:
     def __init__(self, text: str):
         self.text = text
-        self.tokens: list[tuple[str, str, int]] = []
-        position = 0
-        while position < len(text):
-            if text[position:].strip() == "":
-                break
-            match = _TOKEN.match(text, position)
-            if not match or match.end() == position:
-                bad = len(text) - len(text[position:].lstrip())
-                raise CriterionError(f"unexpected character {text[bad]!r} at position {bad + 1} in '{text}'")
-            kind = match.lastgroup
-            self.tokens.append((kind, match.group(kind), match.start(kind)))
-            position = match.end()
+        self.shown = shown(text)
+        if len(text) > MAX_LENGTH:
+            raise CriterionError(f"'{self.shown}' is {len(text):,} characters long, more than the {MAX_LENGTH:,} a "
+                                 f"criterion may have")
+        self.tokens: list[tuple[str, str, int]] = [
+            (m.lastgroup, m.group(m.lastgroup), m.start(m.lastgroup)) for m in _TOKEN.finditer(text)]
+        bad = next((t for t in self.tokens if t[0] == "bad"), None)
+        if bad is not None:
+            raise CriterionError(f"unexpected character {bad[1]!r} at position {bad[2] + 1} in '{self.shown}'")
         self.index = 0
+        self.depth = 0  # parentheses, abs() and unary minus signs open at the current token
 
     def _peek(self) -> tuple[str, str, int] | None:
         return self.tokens[self.index] if self.index < len(self.tokens) else None
@@ -155,7 +169,7 @@ class _Parser:
     def _fail(self, expected: str):
         token = self._peek()
         where = f"'{token[1]}' at position {token[2] + 1}" if token else "the end"
-        raise CriterionError(f"expected {expected} but found {where} in '{self.text}'")
+        raise CriterionError(f"expected {expected} but found {where} in '{self.shown}'")
 
     def _take(self, value: str | None = None, kind: str | None = None) -> str:
         token = self._peek()
@@ -191,7 +205,7 @@ class _Parser:
         if token is None or token[0] != "name" or token[1] not in VOCABULARY:
             known = ", ".join(VOCABULARY)
             found = f"'{token[1]}'" if token else "nothing"
-            raise CriterionError(f"a criterion starts with one of {known}; found {found} in '{self.text}'")
+            raise CriterionError(f"a criterion starts with one of {known}; found {found} in '{self.shown}'")
         name = self._take(kind="name")
         spec = VOCABULARY[name]
         self._take("(")
@@ -206,44 +220,51 @@ class _Parser:
                 self._take("=")
                 if key not in spec.parameters:
                     raise CriterionError(f"{name}() has no parameter '{key}' (parameters: "
-                                         f"{', '.join(spec.parameters) or 'none'}) in '{self.text}'")
+                                         f"{', '.join(spec.parameters) or 'none'}) in '{self.shown}'")
                 if key in kwargs:
-                    raise CriterionError(f"{name}(): '{key}' given twice in '{self.text}'")
+                    raise CriterionError(f"{name}(): '{key}' given twice in '{self.shown}'")
                 kwargs[key] = self.number()
             else:
                 args.append(self.number())
         self._take(")")
         if len(args) > len(spec.parameters):
             raise CriterionError(f"{name}() takes at most {len(spec.parameters)} number(s) after the "
-                                 f"signal in '{self.text}'")
+                                 f"signal in '{self.shown}'")
         for key, value in zip(spec.parameters, args):
             if key in kwargs:
-                raise CriterionError(f"{name}(): '{key}' given twice in '{self.text}'")
+                raise CriterionError(f"{name}(): '{key}' given twice in '{self.shown}'")
             kwargs[key] = value
         missing = [p for p in spec.required if p not in kwargs]
         if missing:
-            raise CriterionError(f"{name}() needs {', '.join(missing)} in '{self.text}'")
+            raise CriterionError(f"{name}() needs {', '.join(missing)} in '{self.shown}'")
         return Aggregate(name, signal, (), tuple(sorted(kwargs.items())))
 
     def signal(self):
-        node = self.term()
-        while True:
-            token = self._peek()
-            if token and token[1] in ("+", "-"):
-                self.index += 1
-                node = Binary(token[1], node, self.term())
-            else:
-                return node
+        return self._chain(self.term, ("+", "-"))
 
     def term(self):
-        node = self.factor()
-        while True:
+        return self._chain(self.factor, ("*", "/"))
+
+    def _chain(self, operand, operators: tuple[str, str]):
+        first, rest = operand(), []
+        while (token := self._peek()) is not None and token[0] == "op" and token[1] in operators:
+            self.index += 1
+            rest.append((token[1], operand()))
+        return Chain(first, tuple(rest)) if rest else first
+
+    def _nested(self, read):
+        """``read()`` one level deeper (a parenthesis, abs() or a unary minus): CriterionError
+        past :data:`MAX_NESTING` levels."""
+        self.depth += 1
+        if self.depth > MAX_NESTING:
             token = self._peek()
-            if token and token[1] in ("*", "/"):
-                self.index += 1
-                node = Binary(token[1], node, self.factor())
-            else:
-                return node
+            where = f" at position {token[2] + 1}" if token else ""
+            raise CriterionError(f"'{self.shown}' nests deeper than {MAX_NESTING} levels of parentheses, abs() and "
+                                 f"unary minus signs{where}: write it with fewer levels")
+        try:
+            return read()
+        finally:
+            self.depth -= 1
 
     def factor(self):
         token = self._peek()
@@ -255,33 +276,37 @@ class _Parser:
             return Number(float(value))
         if value == "-":
             self.index += 1
-            return Unary("-", self.factor())
+            return Unary("-", self._nested(self.factor))
         if value == "(":
             self.index += 1
-            node = self.signal()
+            node = self._nested(self.signal)
             self._take(")")
             return node
         if kind == "name" and value == "abs":
             self.index += 1
             self._take("(")
-            node = self.signal()
+            node = self._nested(self.signal)
             self._take(")")
             return Unary("abs", node)
         if kind == "name":
             if value in VOCABULARY:
-                raise CriterionError(f"aggregates cannot be nested: '{value}' inside another in '{self.text}'")
+                raise CriterionError(f"aggregates cannot be nested: '{value}' inside another in '{self.shown}'")
             self.index += 1
             return SignalRef(value)
         self._fail("a signal, a number or '('")
 
 
 def _signals_of(node) -> list[str]:
+    """The signal names of an expression, in order (with repeats)."""
     if isinstance(node, SignalRef):
         return [node.name]
     if isinstance(node, Unary):
         return _signals_of(node.operand)
-    if isinstance(node, Binary):
-        return _signals_of(node.left) + _signals_of(node.right)
+    if isinstance(node, Chain):
+        names = _signals_of(node.first)
+        for _, operand in node.rest:
+            names.extend(_signals_of(operand))
+        return names
     return []
 
 
@@ -291,13 +316,13 @@ def parse_criterion(text: str, name: str = "", after: float | None = None,
     aggregate, op, bound = _Parser(str(text)).criterion()
     signals = tuple(dict.fromkeys(_signals_of(aggregate.signal)))
     if not signals:
-        raise CriterionError(f"'{text}' refers to no recorded signal: it would decide the same for every run")
+        raise CriterionError(f"'{shown(str(text))}' refers to no recorded signal: it would decide the same for every run")
     if after is not None and before is not None and before <= after:
-        raise CriterionError(f"the window of '{text}' is empty: before = {before} <= after = {after}")
+        raise CriterionError(f"the window of '{shown(str(text))}' is empty: before = {before} <= after = {after}")
     if last is not None and (after is not None or before is not None):
-        raise CriterionError(f"the window of '{text}' is given twice: 'last' or 'after'/'before', not both")
+        raise CriterionError(f"the window of '{shown(str(text))}' is given twice: 'last' or 'after'/'before', not both")
     if last is not None and not (math.isfinite(last) and last > 0):
-        raise CriterionError(f"the window of '{text}' is empty: last = {last} s, expected a duration > 0")
+        raise CriterionError(f"the window of '{shown(str(text))}' is empty: last = {last} s, expected a duration > 0")
     return Criterion(str(text), aggregate, op, bound, name, after, before, signals, last)
 
 
@@ -331,10 +356,14 @@ def evaluate_signal(node, data: Mapping[str, np.ndarray], columns: Sequence[str]
     if isinstance(node, Unary):
         value = evaluate_signal(node.operand, data, columns)
         return np.abs(value) if node.op == "abs" else -value
-    left = evaluate_signal(node.left, data, columns)
-    right = evaluate_signal(node.right, data, columns)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.true_divide}[node.op](left, right)
+    value = evaluate_signal(node.first, data, columns)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for op, operand in node.rest:
+            value = _OPERATORS[op](value, evaluate_signal(operand, data, columns))
+    return value
+
+
+_OPERATORS = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.true_divide}
 
 
 def evaluate_aggregate(aggregate: Aggregate, t: np.ndarray, data: Mapping[str, np.ndarray],

@@ -1,4 +1,4 @@
-"""Fuzzing the readers with Hypothesis: generated run files, suites, SSPs and FMU archives never
+"""Fuzzing the readers with Hypothesis: generated run files, suites, criteria, SSPs and FMU archives never
 give a traceback (only cosim's own errors), never hang (a deadline per case) and stay within a
 memory bound.
 
@@ -194,6 +194,64 @@ def test_suites_give_only_cosim_errors(suite_folder, memory_bound, data):
     path = suite_folder / "suite.yaml"
     path.write_text(text)
     _only_cosim_errors(lambda: load_suite(path))
+
+
+# -- criteria (the expression language of suites) --------------------------------------------
+
+CRITERION_TOKENS = st.sampled_from(
+    ["max", "min", "rms", "mean", "final", "settling_time", "overshoot", "time_above", "min_clearance", "abs", "(",
+     ")", ",", "+", "-", "*", "/", "<", "<=", ">", ">=", "=", "target", "band", "bound", "plant.v", "ctrl.u", "v",
+     "time", "0", "1.5", "1e400", "-2", ".5", "nan", "inf", " ", "$", "'", "__import__", "max(abs(", ")))", "((((",
+     "----", "plant.v.x[1]", "1e-400"])
+VALID_CRITERIA = ["max(abs(plant.v - 10)) < 100", "settling_time(plant.v, target=10, band=0.5) < 5",
+                  "overshoot(plant.v, target=1) <= 0.1", "time_above(ctrl.u, bound=1) < 2",
+                  "rms(plant.v * 2 / (ctrl.u + 1)) >= -1", "final(-plant.v) > -1e300"]
+
+
+@st.composite
+def criterion_texts(draw) -> str:
+    """A valid criterion with tokens spliced in, a criterion nested around the bound, or tokens."""
+    form = draw(st.sampled_from(["spliced", "nested", "tokens"]))
+    if form == "spliced":
+        text = draw(st.sampled_from(VALID_CRITERIA))
+        for _ in range(draw(st.integers(0, 3))):
+            at = draw(st.integers(0, len(text)))
+            text = text[:at] + draw(CRITERION_TOKENS) + text[at:]
+        return text
+    if form == "nested":
+        opening = draw(st.sampled_from(["(", "abs(", "-", "-(", "2 * ("]))
+        depth = draw(st.integers(0, 400))
+        closing = ")" * opening.count("(")
+        chain = " + ".join(["plant.v"] * draw(st.integers(1, 3000)))
+        return f"{draw(st.sampled_from(['max', 'rms', 'final']))}({opening * depth}{chain}{closing * depth}) < 1"
+    return " ".join(draw(st.lists(CRITERION_TOKENS, max_size=40)))
+
+
+@FUZZ
+@given(text=criterion_texts())
+def test_criteria_give_only_criterion_errors(memory_bound, text):
+    """A criterion parses or is a CriterionError; one that parses evaluates on a run's frame to a
+    verdict or a CriterionError (a signal the run lacks): never a RecursionError or a numpy error."""
+    import numpy as np
+    import pandas as pd
+
+    from cosim.validate.criteria import CriterionError, evaluate, parse_criterion
+
+    frame = pd.DataFrame({"time": np.linspace(0.0, 1.0, 11), "plant.v": np.linspace(0.0, 10.0, 11),
+                          "ctrl.u": np.linspace(-1.0, 1.0, 11)})
+    try:
+        criterion = parse_criterion(text)
+    except CriterionError as exc:
+        assert str(exc).strip() and len(str(exc)) < 1000
+        event("refused")
+        return
+    try:
+        outcome = evaluate(criterion, frame)
+    except CriterionError:
+        event("a signal the run lacks")
+        return
+    assert isinstance(outcome.passed, bool)
+    event("judged")
 
 
 # -- SSP archives ---------------------------------------------------------------------------

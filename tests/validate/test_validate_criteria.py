@@ -97,3 +97,59 @@ def test_bad_criteria_are_rejected_with_the_reason(text, message):
     with pytest.raises(CriterionError) as info:
         parse_criterion(text)
     assert message in str(info.value)
+
+
+# -- bounds: deep nesting is refused by name, long flat chains are read in one pass (issue 25 item 18)
+
+
+@pytest.mark.parametrize("kind, text", [
+    ("500 nested parentheses", "max(" + "(" * 500 + "mpc.u" + ")" * 500 + ") < 1"),
+    ("2000 unary minus signs", "max(" + "-" * 2000 + "mpc.u) < 1"),
+    ("500 nested abs()", "max(" + "abs(" * 500 + "mpc.u" + ")" * 500 + ") < 1"),
+    ("a mix one level too deep", "max(" + "-(abs(" * 17 + "mpc.u" + "))" * 17 + ") < 1"),
+])
+def test_a_criterion_nested_beyond_the_bound_is_one_criterion_error(kind, text):
+    from cosim.validate.criteria import MAX_NESTING
+
+    with pytest.raises(CriterionError) as info:
+        parse_criterion(text)
+    message = str(info.value)
+    assert f"nests deeper than {MAX_NESTING} levels of parentheses, abs() and unary minus signs" in message
+    assert len(message) < 300  # the criterion is quoted by its start and end
+    at_the_bound = "max(" + "(" * (MAX_NESTING - 1) + "-mpc.u" + ")" * (MAX_NESTING - 1) + ") < 2"
+    assert value(at_the_bound) == pytest.approx(np.max(-np.sin(T)))
+
+
+def test_long_flat_chains_are_evaluated_left_to_right():
+    chain = " + ".join(["mpc.u"] * 3000)  # 3000 terms: a RecursionError before
+    assert value(f"max({chain}) < 1") == pytest.approx(np.max(3000 * np.sin(T)))
+    assert value("max(" + " - ".join(["mpc.u"] * 3000) + ") < 1") == pytest.approx(np.max(-2998 * np.sin(T)))
+    assert value("max(mpc.v_ref" + " * 1" * 2000 + " / 2" * 3 + ") < 1") == pytest.approx(2.5)
+    assert value("max(8 / 4 / 2 - 1 - 1 * mpc.v_ref) < 0") == pytest.approx(-20.0)  # left to right, * before -
+    from cosim.validate.criteria import MAX_LENGTH
+
+    longest = "max(" + " + ".join(["mpc.u"] * ((MAX_LENGTH - 20) // 8)) + ") < 1"  # about 12,000 terms
+    assert len(longest) <= MAX_LENGTH and value(longest) > 0
+    too_long = longest[:-5] + " + mpc.u" * 4 + ") < 1"
+    with pytest.raises(CriterionError, match=r"is 100,0\d\d characters long, more than the 100,000 a criterion"):
+        parse_criterion(too_long)
+
+
+def test_a_suite_with_a_deep_criterion_is_one_config_error_naming_file_and_key(built_fmus, tmp_path):
+    from cosim_process import run
+
+    (tmp_path / "base.yaml").write_text(f"time: {{stop: 1, step: 0.1}}\nparticipants:\n"
+                                        f"  plant: {{fmu: '{built_fmus['VehicleLongitudinal']}'}}\n")
+    deep = "max(" + "(" * 500 + "plant.v" + ")" * 500 + ") < 1"
+    chain = "max(" + " + ".join(["plant.v"] * 3000) + ") < 1e9"
+    (tmp_path / "suite.yaml").write_text(f"name: deep\nbase: base.yaml\ncriteria:\n  - \"{chain}\"\n"
+                                         f"  - {{name: deep, expr: \"{deep}\"}}\n  - \"max({'-' * 2000}plant.v) < 1\"\n")
+    for command in ("check", "validate"):
+        extra = ["--out", str(tmp_path / "out")] if command == "validate" else []
+        result = run(command, str(tmp_path / "suite.yaml"), *extra)
+        assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert lines[0] == f"cosim {command}: error: 2 problems found:", lines
+        assert lines[1].startswith(f"  {tmp_path / 'suite.yaml'}:5 criteria[1].expr: 'max(((((")
+        assert "nests deeper than 50 levels" in lines[1] and "nests deeper than 50 levels" in lines[2]
+        assert lines[2].startswith(f"  {tmp_path / 'suite.yaml'}:6 criteria[2].expr: ")
