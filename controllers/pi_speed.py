@@ -13,26 +13,27 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from controllers.base import Signal
+from controllers.base import ParameterError, Signal, check_ranges
+from controllers.ranges import ranged
 
 
 @dataclass(frozen=True)
 class PISpeedConfig:
-    """Parameters of :class:`PISpeedController` (SI units)."""
+    """Parameters of :class:`PISpeedController` (SI units); ``u_min = -inf`` or ``u_max = inf``
+    leaves that side unsaturated."""
 
-    sample_period: float = 0.1  # [s]
-    kp: float = 0.8             # [1/s], (m/s^2) per (m/s)
-    ki: float = 0.15            # [1/s^2]
-    u_min: float = -4.0         # [m/s^2]
-    u_max: float = 3.0          # [m/s^2]
+    sample_period: float = ranged(0.1, "> 0")         # [s]
+    kp: float = ranged(0.8, ">= 0")                   # [1/s], (m/s^2) per (m/s)
+    ki: float = ranged(0.15, ">= 0")                  # [1/s^2]
+    u_min: float = ranged(-4.0, "[-inf, inf)")        # [m/s^2]
+    u_max: float = ranged(3.0, "(-inf, inf]")         # [m/s^2]
     grade_feedforward: bool = True
-    g: float = 9.81             # [m/s^2]
+    g: float = ranged(9.81, "> 0")                    # [m/s^2]
 
     def __post_init__(self):
-        if self.sample_period <= 0:
-            raise ValueError(f"sample_period must be > 0, got {self.sample_period}")
+        check_ranges(self)
         if self.u_min >= self.u_max:
-            raise ValueError(f"u_min ({self.u_min}) must be below u_max ({self.u_max})")
+            raise ParameterError(f"u_min ({self.u_min}) must be below u_max ({self.u_max})", ("u_min", "u_max"))
 
 
 class PISpeedController:

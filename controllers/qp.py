@@ -52,8 +52,9 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from controllers.base import make_config
+from controllers.base import ParameterError, check_ranges, make_config
 from controllers.errors import InfeasibleQPError, ShapeError
+from controllers.ranges import INT32_MAX, ranged
 
 __all__ = ["QPResult", "QPSettings", "QPSolver", "ShiftPlan", "upper_triangle_pattern"]
 
@@ -63,6 +64,9 @@ _PRIMAL_INFEASIBLE = int(osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE)
 _OSQP_INFTY = float(osqp.constant("OSQP_INFTY"))
 _STATUS_TEXT: dict[int, str] = {}  # status value -> OSQP's status text, filled as they occur
 _RAW_METHODS = ("update_data_vec", "update_data_mat", "warm_start", "solve", "info", "solution")
+
+
+_ITERATIONS = f"[1, {INT32_MAX}]"  # OSQP's iteration counts are C integers
 
 
 @dataclass(frozen=True)
@@ -97,39 +101,27 @@ class QPSettings:
         Warm-start each solve (from the shifted previous plan, see :class:`QPSolver`).
     """
 
-    eps_abs: float = 1e-5
-    eps_rel: float = 1e-5
-    eps_prim_inf: float = 1e-5
-    eps_dual_inf: float = 1e-5
-    max_iter: int = 4000
+    eps_abs: float = ranged(1e-5, ">= 0")
+    eps_rel: float = ranged(1e-5, ">= 0")
+    eps_prim_inf: float = ranged(1e-5, "> 0")
+    eps_dual_inf: float = ranged(1e-5, "> 0")
+    max_iter: int = ranged(4000, _ITERATIONS)
     polish: bool = False
-    check_termination: int = 1
-    rho: float = 0.1
-    alpha: float = 1.6
-    sigma: float = 1e-6
+    check_termination: int = ranged(1, _ITERATIONS)
+    rho: float = ranged(0.1, "> 0")
+    alpha: float = ranged(1.6, "(0, 2)")
+    sigma: float = ranged(1e-6, "> 0")
     adaptive_rho: bool = True
-    adaptive_rho_interval: int = 25
-    scaling: int = 10
-    time_limit: float = 0.0
+    adaptive_rho_interval: int = ranged(25, _ITERATIONS)
+    scaling: int = ranged(10, "[0, 1000]")
+    time_limit: float = ranged(0.0, ">= 0")
     warm_starting: bool = True
 
     def __post_init__(self):
-        for name in ("eps_abs", "eps_rel"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {getattr(self, name)}")
+        check_ranges(self)
         if self.eps_abs == 0 and self.eps_rel == 0:
-            raise ValueError("eps_abs and eps_rel cannot both be 0: OSQP would never stop (set one > 0, "
-                             "e.g. eps_abs = 1e-5)")
-        for name in ("eps_prim_inf", "eps_dual_inf", "rho", "sigma"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("max_iter", "check_termination", "adaptive_rho_interval"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if not 0 < self.alpha < 2:
-            raise ValueError(f"alpha must be in (0, 2), got {self.alpha}")
-        if self.scaling < 0 or not self.time_limit >= 0:
-            raise ValueError("scaling and time_limit must be >= 0")
+            raise ParameterError("eps_abs and eps_rel cannot both be 0: OSQP would never stop (set one > 0, "
+                                 "e.g. eps_abs = 1e-5)", ("eps_abs", "eps_rel"))
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> QPSettings:
@@ -155,12 +147,11 @@ class ShiftPlan:
     ``block=0`` leaves the plan unchanged.
     """
 
-    block: int = 1
+    block: int = ranged(1, ">= 0")
     fill: Literal["zero", "repeat"] = "zero"
 
     def __post_init__(self):
-        if self.block < 0:
-            raise ValueError(f"block must be >= 0, got {self.block}")
+        check_ranges(self)
         if self.fill not in ("zero", "repeat"):
             raise ValueError(f"fill must be 'zero' or 'repeat', got {self.fill!r}")
 

@@ -37,7 +37,8 @@ from typing import Literal
 
 import numpy as np
 
-from controllers.base import ParameterError
+from controllers.base import ParameterError, check_ranges
+from controllers.ranges import REQUIRED, ranged
 
 __all__ = [
     "PARAMETER_SETS",
@@ -71,20 +72,17 @@ class BicycleParameters:
         body rectangle is centred on the centre of gravity).
     """
 
-    m: float
-    Iz: float
-    lf: float
-    lr: float
-    Cf: float
-    Cr: float
-    length: float
-    width: float
+    m: float = ranged(REQUIRED, "> 0")
+    Iz: float = ranged(REQUIRED, "> 0")
+    lf: float = ranged(REQUIRED, "> 0")
+    lr: float = ranged(REQUIRED, "> 0")
+    Cf: float = ranged(REQUIRED, "> 0")
+    Cr: float = ranged(REQUIRED, "> 0")
+    length: float = ranged(REQUIRED, "> 0")
+    width: float = ranged(REQUIRED, "> 0")
 
     def __post_init__(self):
-        for name in ("m", "Iz", "lf", "lr", "Cf", "Cr", "length", "width"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ParameterError(f"{name} must be a finite number > 0, got {value}")
+        check_ranges(self)
 
     @property
     def wheelbase(self) -> float:

@@ -14,32 +14,27 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from controllers.base import ParameterError, Signal
+from controllers.base import Signal, check_ranges
 from controllers.lateral.reference import NO_OBSTACLE_CLEARANCE, Obstacle, rectangle_clearance
+from controllers.ranges import ranged
 
 
 @dataclass(frozen=True)
 class ClearanceMonitorConfig:
     """The obstacle and the car's body [m]; ``sample_period`` [s]."""
 
-    sample_period: float = 0.01
-    obstacle_X: float = 50.0
-    obstacle_Y: float = 0.0
-    obstacle_length: float = 5.0
-    obstacle_width: float = 2.0
-    car_length: float = 5.0
-    car_width: float = 2.0
+    sample_period: float = ranged(0.01, "> 0")
+    obstacle_X: float = ranged(50.0)
+    obstacle_Y: float = ranged(0.0)
+    obstacle_length: float = ranged(5.0, "> 0")
+    obstacle_width: float = ranged(2.0, "> 0")
+    car_length: float = ranged(5.0, "> 0")
+    car_width: float = ranged(2.0, "> 0")
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not math.isfinite(value):
-                raise ParameterError(f"{f.name} must be a finite number, got {value}")
-        for name in ("sample_period", "obstacle_length", "obstacle_width", "car_length", "car_width"):
-            if not getattr(self, name) > 0:
-                raise ParameterError(f"{name} must be > 0, got {getattr(self, name)}")
+        check_ranges(self)
 
 
 class ClearanceMonitor:

@@ -40,6 +40,9 @@ from typing import Literal
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from controllers.base import check_ranges
+from controllers.ranges import ranged
+
 __all__ = ["AugmentedModel", "DisturbanceModel", "KalmanCovariances", "augment", "detectable", "kalman_gain"]
 
 DisturbanceModel = Literal["steering_and_heading", "heading"]
@@ -63,16 +66,14 @@ class KalmanCovariances:
         Measurement-noise variances of ``Y`` [m^2] and ``psi`` [rad^2].
     """
 
-    q_state: float = 1e-8
-    q_steering: float = 1e-6
-    q_heading: float = 1e-6
-    r_Y: float = 1e-4
-    r_psi: float = 1e-4
+    q_state: float = ranged(1e-8, "> 0")
+    q_steering: float = ranged(1e-6, "> 0")
+    q_heading: float = ranged(1e-6, "> 0")
+    r_Y: float = ranged(1e-4, "> 0")
+    r_psi: float = ranged(1e-4, "> 0")
 
     def __post_init__(self):
-        for name in ("q_state", "q_steering", "q_heading", "r_Y", "r_psi"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        check_ranges(self)
 
 
 @dataclass(frozen=True, eq=False)

@@ -33,7 +33,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from controllers.base import ParameterError, Signal
+from controllers.base import ParameterError, Signal, range_problems, several_problems
 from controllers.lateral.adaptation import NOMINAL, StiffnessAdaptation
 from controllers.lateral.bicycle_model import (
     PARAMETER_SETS,
@@ -53,6 +53,7 @@ from controllers.lateral.reference import (
 )
 from controllers.lateral.stiffness_estimator import EstimatorTuning
 from controllers.qp import QPResult, QPSettings, QPSolver
+from controllers.ranges import INT32_MAX, Range, declared_range, ranged
 
 __all__ = ["PAPER_WEIGHTS", "SET_DEFAULTS", "LateralMPC", "LateralMPCConfig"]
 
@@ -77,6 +78,26 @@ MAX_STIFFNESS_MODELS = 16  # model caches kept per estimated stiffness (the oper
 MAX_HORIZON = 1000  # prediction steps: the condensed QP's matrices are about 4N x 4N
 
 
+def _car(name: str) -> Range:
+    return declared_range(BicycleParameters, name)
+
+
+def _obstacle(name: str) -> Range:
+    return declared_range(Obstacle, name)
+
+
+def _kalman(name: str) -> Range:
+    return declared_range(KalmanCovariances, name)
+
+
+def _tuning(name: str) -> Range:
+    return declared_range(EstimatorTuning, name)
+
+
+def _solver(name: str) -> Range:
+    return declared_range(QPSettings, name)
+
+
 @dataclass(frozen=True)
 class LateralMPCConfig:
     """Parameters of :class:`LateralMPC` (SI units; table in ``docs/lateral-mpc.md``).
@@ -93,142 +114,126 @@ class LateralMPCConfig:
         "safe_zone_y": ("safe_zone_half_width", "a half size: the zone is |Y - Y_obs| <= safe_zone_half_width"),
     }
 
-    sample_period: float = 0.1
+    sample_period: float = ranged(0.1, "> 0")
     parameter_set: Literal["passenger_car", "small_car"] = "passenger_car"
-    m: float | None = None
-    Iz: float | None = None
-    lf: float | None = None
-    lr: float | None = None
-    Cf: float | None = None
-    Cr: float | None = None
-    car_length: float | None = None
-    car_width: float | None = None
+    m: float | None = ranged(None, _car("m"))
+    Iz: float | None = ranged(None, _car("Iz"))
+    lf: float | None = ranged(None, _car("lf"))
+    lr: float | None = ranged(None, _car("lr"))
+    Cf: float | None = ranged(None, _car("Cf"))
+    Cr: float | None = ranged(None, _car("Cr"))
+    car_length: float | None = ranged(None, _car("length"))
+    car_width: float | None = ranged(None, _car("width"))
     # horizons and cost
-    N: int = 20
-    Nc: int = 10
+    N: int = ranged(20, f"[1, {MAX_HORIZON}]", why="the condensed QP's matrices grow with N^2")
+    Nc: int = ranged(10, f"[1, {MAX_HORIZON}]")
     weights_preset: Literal["paper", "custom"] = "paper"
-    w_Y: float = 2.0
-    w_psi: float = 3.0
-    w_psidot: float = 0.0
-    w_ddelta: float = 0.1
-    w_delta: float = 0.0
-    slack_weight: float = 100.0
-    slack_weight_linear: float = 0.0
+    w_Y: float = ranged(2.0, ">= 0")
+    w_psi: float = ranged(3.0, ">= 0")
+    w_psidot: float = ranged(0.0, ">= 0")
+    w_ddelta: float = ranged(0.1, ">= 0")
+    w_delta: float = ranged(0.0, ">= 0")
+    slack_weight: float = ranged(100.0, "> 0")
+    slack_weight_linear: float = ranged(0.0, ">= 0")
     # steering limits
-    delta_max: float | None = None
-    delta_rate_max: float | None = None
-    delta_initial: float = 0.0
+    delta_max: float | None = ranged(None, "> 0")
+    delta_rate_max: float | None = ranged(None, "> 0")
+    delta_initial: float = ranged(0.0)
     # road and manoeuvre
     scenario: Literal["lane_keep", "lane_change", "obstacle"] = "lane_change"
-    lane_width: float | None = None
-    lanes: int = 2
-    start_lane: int = 0
-    target_lane: int | None = None
-    lane_change_X_start: float | None = None
-    lane_change_length: float | None = None
+    lane_width: float | None = ranged(None, declared_range(Road, "lane_width"))
+    lanes: int = ranged(2, declared_range(Road, "lanes"))
+    start_lane: int = ranged(0, declared_range(Road, "start_lane"))
+    target_lane: int | None = ranged(None, declared_range(Road, "start_lane"))
+    lane_change_X_start: float | None = ranged(None, declared_range(LaneTransition, "X_start"))
+    lane_change_length: float | None = ranged(None, declared_range(LaneTransition, "length"))
     transition: Literal["quintic", "cosine"] = "quintic"
-    boundary_margin: float = 0.0
-    obstacle_X: float | None = None
-    obstacle_lane: int | None = None
-    obstacle_length: float | None = None
-    obstacle_width: float | None = None
-    safe_zone_half_length: float | None = None
-    safe_zone_half_width: float | None = None
-    detection_distance: float | None = None
-    min_clearance: float | None = None
+    boundary_margin: float = ranged(0.0, ">= 0")
+    obstacle_X: float | None = ranged(None, _obstacle("X"))
+    obstacle_lane: int | None = ranged(None, declared_range(Road, "start_lane"))
+    obstacle_length: float | None = ranged(None, _obstacle("length"))
+    obstacle_width: float | None = ranged(None, _obstacle("width"))
+    safe_zone_half_length: float | None = ranged(None, _obstacle("safe_half_length"))
+    safe_zone_half_width: float | None = ranged(None, _obstacle("safe_half_width"))
+    detection_distance: float | None = ranged(None, _obstacle("detection_distance"))
+    min_clearance: float | None = ranged(None, ">= 0")
     # model scheduling
     scheduling: Literal["fixed", "scheduled"] = "scheduled"
-    vx_lin: float = 1.0
-    vx_resolution: float = 0.01
-    vx_min: float = 0.1
+    vx_lin: float = ranged(1.0, "> 0")
+    vx_resolution: float = ranged(0.01, ">= 0")
+    vx_min: float = ranged(0.1, "> 0")
     # estimator
     estimator: Literal["kalman", "none"] = "kalman"
     disturbance_model: Literal["steering_and_heading", "heading"] = "steering_and_heading"
-    kf_q_state: float = 1e-8
-    kf_q_steering: float = 1e-6
-    kf_q_heading: float = 1e-6
-    kf_r_Y: float = 1e-4
-    kf_r_psi: float = 1e-4
+    kf_q_state: float = ranged(1e-8, _kalman("q_state"))
+    kf_q_steering: float = ranged(1e-6, _kalman("q_steering"))
+    kf_q_heading: float = ranged(1e-6, _kalman("q_heading"))
+    kf_r_Y: float = ranged(1e-4, _kalman("r_Y"))
+    kf_r_psi: float = ranged(1e-4, _kalman("r_psi"))
     delta_source: Literal["command", "measured"] = "command"
     # stiffness adaptation (docs/lateral-mpc.md, "Adaptive stiffness")
     adaptation: Literal["none", "stiffness"] = "none"
-    stiffness_resolution: float = 0.02
-    est_forgetting: float = 0.995
-    est_initial_std: float = 0.5
-    est_noise_std: float = 0.002
-    est_min_slip: float = 2e-3
-    est_max_slip: float = 0.08
-    est_low: float = 0.5
-    est_high: float = 2.0
-    est_min_updates: int = 5
-    est_trust_std: float = 0.1
-    est_delay_max: float = 0.05
-    est_delay_initial_std: float = 0.02
+    stiffness_resolution: float = ranged(0.02, "(0, 0.5]", why="a relative step")
+    est_forgetting: float = ranged(0.995, _tuning("forgetting"))
+    est_initial_std: float = ranged(0.5, _tuning("initial_std"))
+    est_noise_std: float = ranged(0.002, _tuning("noise_std"))
+    est_min_slip: float = ranged(2e-3, _tuning("min_slip"))
+    est_max_slip: float = ranged(0.08, _tuning("max_slip"))
+    est_low: float = ranged(0.5, _tuning("low"))
+    est_high: float = ranged(2.0, _tuning("high"))
+    est_min_updates: int = ranged(5, _tuning("min_updates"))
+    est_trust_std: float = ranged(0.1, _tuning("trust_std"))
+    est_delay_max: float = ranged(0.05, _tuning("delay_max"))
+    est_delay_initial_std: float = ranged(0.02, _tuning("delay_initial_std"))
     # solver
-    eps_abs: float = 1e-5
-    eps_rel: float = 1e-5
-    max_iter: int = 4000
+    eps_abs: float = ranged(1e-5, _solver("eps_abs"))
+    eps_rel: float = ranged(1e-5, _solver("eps_rel"))
+    max_iter: int = ranged(4000, _solver("max_iter"))
     polish: bool = False
-    check_termination: int = 1
-    alpha: float = 1.0
+    check_termination: int = ranged(1, _solver("check_termination"))
+    alpha: float = ranged(1.0, _solver("alpha"))
     warm_start: bool = True
     accept_inaccurate: bool = False
-    max_consecutive_fallbacks: int | None = None
+    max_consecutive_fallbacks: int | None = ranged(None, f"[0, {INT32_MAX}]")
 
     def __post_init__(self):
         problems = self._problems()
         if problems:
-            raise ParameterError("invalid lateral_mpc parameters: " + "; ".join(problems))
+            raise several_problems(problems, "invalid lateral_mpc parameters: ")
 
-    def _problems(self) -> list[str]:
-        p = []
-        if not (math.isfinite(self.sample_period) and self.sample_period > 0):
-            p.append(f"sample_period must be > 0, got {self.sample_period}")
-        if not 1 <= self.N <= MAX_HORIZON:
-            p.append(f"N must be in [1, {MAX_HORIZON}] prediction steps, got {self.N} (the condensed QP's "
-                     f"matrices grow with N^2)")
-        if not 1 <= self.Nc <= max(self.N, 1):
-            p.append(f"Nc must be in [1, N={self.N}], got {self.Nc}")
+    def _problems(self) -> list[tuple[tuple[str, ...], str]]:
+        """(the parameters, the message) of every problem: first the fields outside their ranges,
+        then (when every field is in range) how they fit together."""
+        p = [((name,), message) for name, message in range_problems(self)]
+        if p:
+            return p
+        if not self.Nc <= self.N:
+            p.append((("Nc", "N"), f"Nc must be in [1, N={self.N}], got {self.Nc}"))
         if self.weights_preset == "paper":
             changed = [k for k, v in PAPER_WEIGHTS.items() if getattr(self, k) != v]
             if changed:
-                p.append(f"{', '.join(changed)} differ from the paper preset: set weights_preset: custom")
-        for name in ("w_Y", "w_psi", "w_psidot", "w_ddelta", "w_delta", "slack_weight_linear", "boundary_margin"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                p.append(f"{name} must be a finite number >= 0, got {getattr(self, name)}")
-        if not self.slack_weight > 0:
-            p.append(f"slack_weight must be > 0, got {self.slack_weight}")
+                p.append((tuple(changed), f"{', '.join(changed)} differ from the paper preset: set weights_preset: "
+                                          f"custom"))
         if self.w_Y + self.w_psi + self.w_psidot <= 0:
-            p.append("at least one output weight must be > 0")
-        if not (self.vx_lin > 0 and self.vx_min > 0 and self.vx_resolution >= 0):
-            p.append("need vx_lin > 0, vx_min > 0 and vx_resolution >= 0")
-        if self.max_consecutive_fallbacks is not None and self.max_consecutive_fallbacks < 0:
-            p.append(f"max_consecutive_fallbacks must be >= 0, got {self.max_consecutive_fallbacks}")
-        if p:
-            return p
+            p.append((("w_Y", "w_psi", "w_psidot"), "at least one output weight must be > 0"))
         r = self.resolved
-        for name in ("delta_max", "delta_rate_max", "lane_change_length"):
-            if not (math.isfinite(r[name]) and r[name] > 0):
-                p.append(f"{name} must be a finite number > 0, got {r[name]}")
-        for name in ("detection_distance", "min_clearance"):
-            if not (math.isfinite(r[name]) and r[name] >= 0):
-                p.append(f"{name} must be a finite number >= 0, got {r[name]}")
         if abs(self.delta_initial) > r["delta_max"]:
-            p.append(f"|delta_initial| ({self.delta_initial}) must be <= delta_max ({r['delta_max']})")
+            p.append((("delta_initial", "delta_max"),
+                      f"|delta_initial| ({self.delta_initial}) must be <= delta_max ({r['delta_max']})"))
         if self.scenario == "lane_change" and r["target_lane"] == self.start_lane:
-            p.append("the lane change needs target_lane != start_lane")
-        if not (math.isfinite(self.stiffness_resolution) and 0 < self.stiffness_resolution <= 0.5):
-            p.append(f"stiffness_resolution must be in (0, 0.5] (a relative step), got {self.stiffness_resolution}")
+            p.append((("target_lane", "start_lane"), "the lane change needs target_lane != start_lane"))
         if self.adaptation == "stiffness" and not self.est_delay_max < self.sample_period:
-            p.append(f"est_delay_max ({self.est_delay_max} s) must be below sample_period ({self.sample_period} s)")
-        checks = [lambda: self.vehicle, lambda: self.road, lambda: self.qp_settings, lambda: self.covariances,
-                  lambda: self.estimator_tuning,
-                  lambda: self.lane_change, lambda: self.obstacle, self._road_fits]
-        for check in checks:
+            p.append((("est_delay_max", "sample_period"),
+                      f"est_delay_max ({self.est_delay_max} s) must be below sample_period ({self.sample_period} s)"))
+        checks = [(lambda: self.road, ("start_lane", "lanes")), (lambda: self.qp_settings, ("eps_abs", "eps_rel")),
+                  (lambda: self.estimator_tuning, ("est_min_slip", "est_max_slip")),
+                  (lambda: self.lane_change, ("target_lane", "lanes")),
+                  (lambda: self.obstacle, ("obstacle_lane", "lanes")), (self._road_fits, ("lanes", "lane_width"))]
+        for check, names in checks:
             try:
                 check()
             except ValueError as exc:  # ParameterError is a ValueError
-                p.append(str(exc))
+                p.append((names, str(exc)))
         return p
 
     def _road_fits(self) -> None:
@@ -297,12 +302,9 @@ class LateralMPCConfig:
 
     @property
     def qp_settings(self) -> QPSettings:
-        try:
-            return QPSettings(eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
-                              polish=self.polish, check_termination=self.check_termination,
-                              alpha=self.alpha, warm_starting=self.warm_start)
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
+        return QPSettings(eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
+                          polish=self.polish, check_termination=self.check_termination,
+                          alpha=self.alpha, warm_starting=self.warm_start)
 
 
 _INPUTS = (

@@ -43,6 +43,9 @@ from typing import Literal
 
 import numpy as np
 
+from controllers.base import ParameterError, check_ranges
+from controllers.ranges import REQUIRED, ranged
+
 __all__ = [
     "NO_OBSTACLE_CLEARANCE",
     "LaneTransition",
@@ -53,6 +56,8 @@ __all__ = [
     "rectangle_clearance",
 ]
 
+MAX_LANES = 100  # lanes of a road: more is no road (and the native FMU's lane numbers are C ints)
+
 #: Clearance reported when there is no obstacle [m] (a number, never NaN).
 NO_OBSTACLE_CLEARANCE = 1.0e6
 
@@ -61,15 +66,15 @@ NO_OBSTACLE_CLEARANCE = 1.0e6
 class Road:
     """Straight road of ``lanes`` lanes of width ``lane_width`` [m]; ``Y = 0`` at the start lane's centre."""
 
-    lane_width: float
-    lanes: int
-    start_lane: int
+    lane_width: float = ranged(REQUIRED, "> 0")
+    lanes: int = ranged(REQUIRED, f"[1, {MAX_LANES}]")
+    start_lane: int = ranged(REQUIRED, f"[0, {MAX_LANES - 1}]")
 
     def __post_init__(self):
-        if not self.lane_width > 0:
-            raise ValueError(f"lane_width must be > 0, got {self.lane_width}")
-        if self.lanes < 1 or not 0 <= self.start_lane < self.lanes:
-            raise ValueError(f"need lanes >= 1 and 0 <= start_lane < lanes, got {self.lanes}, {self.start_lane}")
+        check_ranges(self)
+        if not self.start_lane < self.lanes:
+            raise ParameterError(f"need 0 <= start_lane < lanes, got lanes = {self.lanes}, start_lane = "
+                                 f"{self.start_lane}", ("start_lane", "lanes"))
 
     def centre(self, lane: int) -> float:
         """``Y`` of the centre of lane ``lane`` (0 = rightmost) [m]."""
@@ -94,15 +99,14 @@ class Road:
 class LaneTransition:
     """Smooth move of ``Y_ref`` from ``Y_from`` to ``Y_to`` over ``[X_start, X_start + length]``."""
 
-    X_start: float
-    length: float
-    Y_from: float
-    Y_to: float
+    X_start: float = ranged(REQUIRED)
+    length: float = ranged(REQUIRED, "> 0")
+    Y_from: float = ranged(REQUIRED)
+    Y_to: float = ranged(REQUIRED)
     shape: Literal["quintic", "cosine"] = "quintic"
 
     def __post_init__(self):
-        if not self.length > 0:
-            raise ValueError(f"transition length must be > 0, got {self.length}")
+        check_ranges(self)
         if self.shape not in ("quintic", "cosine"):
             raise ValueError(f"shape must be 'quintic' or 'cosine', got {self.shape!r}")
 
@@ -139,20 +143,16 @@ _POWERS = np.arange(6.0)
 class Obstacle:
     """Static rectangular obstacle and its safe zone (all in metres)."""
 
-    X: float
-    Y: float
-    length: float
-    width: float
-    safe_half_length: float
-    safe_half_width: float
-    detection_distance: float
+    X: float = ranged(REQUIRED)
+    Y: float = ranged(REQUIRED)
+    length: float = ranged(REQUIRED, "> 0")
+    width: float = ranged(REQUIRED, "> 0")
+    safe_half_length: float = ranged(REQUIRED, "> 0")
+    safe_half_width: float = ranged(REQUIRED, "> 0")
+    detection_distance: float = ranged(REQUIRED, ">= 0")
 
     def __post_init__(self):
-        for name in ("length", "width", "safe_half_length", "safe_half_width"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"obstacle {name} must be > 0, got {getattr(self, name)}")
-        if not self.detection_distance >= 0:
-            raise ValueError(f"detection_distance must be >= 0, got {self.detection_distance}")
+        check_ranges(self)
 
 
 @dataclass(frozen=True, eq=False)

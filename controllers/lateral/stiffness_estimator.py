@@ -50,6 +50,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.base import ParameterError, check_ranges
+from controllers.ranges import INT32_MAX, ranged
+
 G = 9.81  # [m/s^2], only to scale the equations
 
 
@@ -57,30 +60,23 @@ G = 9.81  # [m/s^2], only to scale the equations
 class EstimatorTuning:
     """Tuning of :class:`StiffnessEstimator` (see the module docstring)."""
 
-    forgetting: float = 0.995
-    initial_std: float = 0.5  # prior standard deviation of each stiffness ratio
-    noise_std: float = 0.002  # standard deviation of a scaled residual (acceleration over g)
-    min_slip: float = 2e-3  # [rad] |alpha_f| + |alpha_r| below which a sample is not used
-    max_slip: float = 0.08  # [rad] a slip angle above which a sample is not used (tyre not linear)
-    low: float = 0.5
-    high: float = 2.0
-    min_updates: int = 5
-    trust_std: float = 0.1
-    delay_max: float = 0.05  # [s] the largest effective actuator delay; 0: none estimated
-    delay_initial_std: float = 0.02  # [s] prior standard deviation of the delay (prior mean 0)
+    forgetting: float = ranged(0.995, "(0, 1]")
+    initial_std: float = ranged(0.5, "> 0")  # prior standard deviation of each stiffness ratio
+    noise_std: float = ranged(0.002, "> 0")  # standard deviation of a scaled residual (acceleration over g)
+    min_slip: float = ranged(2e-3, ">= 0")  # [rad] |alpha_f| + |alpha_r| below which a sample is not used
+    max_slip: float = ranged(0.08, "> 0")  # [rad] a slip angle above which a sample is not used (tyre not linear)
+    low: float = ranged(0.5, "(0, 1)")
+    high: float = ranged(2.0, "> 1")
+    min_updates: int = ranged(5, f"[0, {INT32_MAX}]")
+    trust_std: float = ranged(0.1, "> 0")
+    delay_max: float = ranged(0.05, ">= 0")  # [s] the largest effective actuator delay; 0: none estimated
+    delay_initial_std: float = ranged(0.02, "> 0")  # [s] prior standard deviation of the delay (prior mean 0)
 
     def __post_init__(self):
-        if not 0.0 < self.forgetting <= 1.0:
-            raise ValueError(f"forgetting must be in (0, 1], got {self.forgetting}")
-        if not 0.0 < self.low < 1.0 < self.high:
-            raise ValueError(f"the bounds must satisfy 0 < low < 1 < high, got {self.low}, {self.high}")
-        if not self.max_slip > self.min_slip >= 0.0:
-            raise ValueError(f"need 0 <= min_slip < max_slip, got {self.min_slip}, {self.max_slip}")
-        for name in ("initial_std", "noise_std", "trust_std", "delay_initial_std"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if not (math.isfinite(self.delay_max) and self.delay_max >= 0):
-            raise ValueError(f"delay_max must be >= 0 [s], got {self.delay_max}")
+        check_ranges(self)
+        if not self.max_slip > self.min_slip:
+            raise ParameterError(f"need 0 <= min_slip < max_slip, got {self.min_slip}, {self.max_slip}",
+                                 ("min_slip", "max_slip"))
 
 
 class StiffnessEstimator:

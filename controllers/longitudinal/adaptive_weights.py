@@ -55,8 +55,9 @@ import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from controllers.base import ParameterError
+from controllers.base import ParameterError, check_ranges
 from controllers.errors import PolicyTableError, RoadConditionError
+from controllers.ranges import ranged
 
 __all__ = [
     "GRADE_DOMAIN_DEG",
@@ -202,12 +203,13 @@ class PolicyTable:
 class PriorityScores:
     """Numeric scores of the priorities; ``0 <= LS <= IM <= VR``, ``VR > 0``."""
 
-    LS: float = 1.0
-    IM: float = 2.0
-    VR: float = 3.0
+    LS: float = ranged(1.0, ">= 0")
+    IM: float = ranged(2.0, ">= 0")
+    VR: float = ranged(3.0, "> 0")
 
     def __post_init__(self):
-        if not (0 <= self.LS <= self.IM <= self.VR and self.VR > 0):
+        check_ranges(self)
+        if not self.LS <= self.IM <= self.VR:
             raise ParameterError(
                 f"priority scores must satisfy 0 <= LS <= IM <= VR and VR > 0, got LS={self.LS}, IM={self.IM}, VR={self.VR}")
 

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from controllers.base import ParameterError
+from controllers.base import ParameterError, check_ranges
+from controllers.ranges import ranged
 
 __all__ = ["InputBounds", "InputConstraints"]
 
@@ -35,20 +36,17 @@ class InputBounds:
     what makes a held plan a safe fallback.
     """
 
-    u_min: float = -4.0
-    u_max: float = 3.0
-    du_min: float = -0.25
-    du_max: float = 0.25
+    u_min: float = ranged(-4.0, "[-inf, inf)")  # -inf: no lower bound
+    u_max: float = ranged(3.0, "(-inf, inf]")
+    du_min: float = ranged(-0.25, "[-inf, 0]", why="holding u must be feasible: du = 0")
+    du_max: float = ranged(0.25, "[0, inf]", why="holding u must be feasible: du = 0")
 
     def __post_init__(self):
+        check_ranges(self)
         if not self.u_min < self.u_max:
-            raise ParameterError(f"u_min ({self.u_min}) must be below u_max ({self.u_max})")
+            raise ParameterError(f"u_min ({self.u_min}) must be below u_max ({self.u_max})", ("u_min", "u_max"))
         if not self.du_min < self.du_max:
-            raise ParameterError(f"du_min ({self.du_min}) must be below du_max ({self.du_max})")
-        if not self.du_min <= 0.0 <= self.du_max:
-            raise ParameterError(
-                f"du_min ({self.du_min}) <= 0 <= du_max ({self.du_max}) is required (holding u must be feasible)"
-            )
+            raise ParameterError(f"du_min ({self.du_min}) must be below du_max ({self.du_max})", ("du_min", "du_max"))
 
 
 class InputConstraints:

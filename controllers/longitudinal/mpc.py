@@ -34,7 +34,7 @@ from typing import Literal
 
 import numpy as np
 
-from controllers.base import ParameterError, Signal
+from controllers.base import ParameterError, Signal, check_ranges
 from controllers.errors import PolicyTableError
 from controllers.longitudinal.adaptive_weights import (
     GRADE_PRIORITIES,
@@ -51,11 +51,25 @@ from controllers.longitudinal.cost import CostBuilder, QuadraticCost
 from controllers.longitudinal.prediction_model import ModelStructure, VehiclePredictor
 from controllers.longitudinal.vehicle_model import VehicleParameters, speed_derivative
 from controllers.qp import _OSQP_INFTY, QPResult, QPSettings, QPSolver, ShiftPlan
+from controllers.ranges import INT32_MAX, Range, declared_range, ranged
 
 __all__ = ["LongitudinalMPC", "LongitudinalMPCConfig"]
 
 
 MAX_HORIZON = 1000  # prediction steps: the dense prediction matrices are ny x nu and ny x ny
+_GRADES = Range(-math.pi / 2, math.pi / 2, True, True)  # [rad], the domain of Table I ([-90, 90] deg)
+
+
+def _bound(name: str) -> Range:
+    return declared_range(InputBounds, name)
+
+
+def _vehicle(name: str) -> Range:
+    return declared_range(VehicleParameters, name)
+
+
+def _solver(name: str) -> Range:
+    return declared_range(QPSettings, name)
 
 
 @dataclass(frozen=True)
@@ -76,81 +90,78 @@ class LongitudinalMPCConfig:
     default ``nu``).
     """
 
-    sample_period: float = 0.1
-    ny: int = 20
-    nu: int = 5
-    u_min: float = -4.0
-    u_max: float = 3.0
-    du_min: float = -0.25
-    du_max: float = 0.25
-    u_initial: float = 0.0
+    sample_period: float = ranged(0.1, "> 0")
+    ny: int = ranged(20, f"[1, {MAX_HORIZON}]", why="the condensed QP's matrices grow with ny^2")
+    nu: int = ranged(5, f"[1, {MAX_HORIZON}]")
+    u_min: float = ranged(-4.0, _bound("u_min"))
+    u_max: float = ranged(3.0, _bound("u_max"))
+    du_min: float = ranged(-0.25, _bound("du_min"))
+    du_max: float = ranged(0.25, _bound("du_max"))
+    u_initial: float = ranged(0.0)
     # vehicle, eq 2
-    m: float = 1500.0
-    Cd: float = 0.30
-    rho: float = 1.2
-    Af: float = 2.2
-    Cr: float = 0.015
-    g: float = 9.81
-    k_beta: float = 2.0
-    v_eps: float = 0.1
+    m: float = ranged(1500.0, _vehicle("m"))
+    Cd: float = ranged(0.30, _vehicle("Cd"))
+    rho: float = ranged(1.2, _vehicle("rho"))
+    Af: float = ranged(2.2, _vehicle("Af"))
+    Cr: float = ranged(0.015, _vehicle("Cr"))
+    g: float = ranged(9.81, _vehicle("g"))
+    k_beta: float = ranged(2.0, _vehicle("k_beta"))
+    v_eps: float = ranged(0.1, _vehicle("v_eps"))
     # prediction model
-    input_delay_steps: int = 0
-    actuator_time_constant: float = 0.0
+    input_delay_steps: int = ranged(0, declared_range(ModelStructure, "input_delay_steps"))
+    actuator_time_constant: float = ranged(0.0, declared_range(ModelStructure, "actuator_time_constant"))
     linearisation: Literal["every_step", "fixed"] = "every_step"
-    v_lin: float = 20.0
-    theta_lin: float = 0.0
-    s_lin: float = 0.0
+    v_lin: float = ranged(20.0)
+    theta_lin: float = ranged(0.0, _GRADES)
+    s_lin: float = ranged(0.0, "[-1, 1]")
     # cost
     cost_form: Literal["corrected", "paper"] = "corrected"
     weights: Literal["adaptive", "fixed"] = "adaptive"
-    W: tuple[float, ...] = (0.25, 0.25, 0.25, 0.25)
-    Ks: float = 0.5
-    score_LS: float = 1.0
-    score_IM: float = 2.0
-    score_VR: float = 3.0
+    W: tuple[float, ...] = ranged((0.25, 0.25, 0.25, 0.25), "[0, 1]")
+    Ks: float = ranged(0.5, "[0, 1]")
+    score_LS: float = ranged(1.0, declared_range(PriorityScores, "LS"))
+    score_IM: float = ranged(2.0, declared_range(PriorityScores, "IM"))
+    score_VR: float = ranged(3.0, declared_range(PriorityScores, "VR"))
     grade_rows_deg: tuple[str, ...] = GRADE_ROWS_DEG
     grade_priorities: tuple[str, ...] = GRADE_PRIORITIES
     slip_rows: tuple[str, ...] = SLIP_ROWS
     slip_priorities: tuple[str, ...] = SLIP_PRIORITIES
     # solver
-    eps_abs: float = 1e-5
-    eps_rel: float = 1e-5
-    max_iter: int = 4000
+    eps_abs: float = ranged(1e-5, _solver("eps_abs"))
+    eps_rel: float = ranged(1e-5, _solver("eps_rel"))
+    max_iter: int = ranged(4000, _solver("max_iter"))
     polish: bool = False
-    check_termination: int = 1
+    check_termination: int = ranged(1, _solver("check_termination"))
     warm_start: bool = True
     warm_start_shift: bool = True
     accept_inaccurate: bool = False
-    max_consecutive_fallbacks: int | None = None
+    max_consecutive_fallbacks: int | None = ranged(None, f"[0, {INT32_MAX}]")
     # reference over the horizon: held constant (False) or the road profile's (True)
     reference_preview: bool = False
 
     def __post_init__(self):
-        if not self.sample_period > 0:
-            raise ParameterError(f"sample_period must be > 0, got {self.sample_period}")
-        if not 1 <= self.ny <= MAX_HORIZON:
-            raise ParameterError(f"ny must be in [1, {MAX_HORIZON}] prediction steps, got {self.ny} (the condensed "
-                                 f"QP's matrices grow with ny^2)")
-        if not 1 <= self.nu <= self.ny:
-            raise ParameterError(f"nu must be in [1, ny={self.ny}], got {self.nu}")
+        check_ranges(self)
+        if not self.nu <= self.ny:
+            raise ParameterError(f"nu must be in [1, ny={self.ny}], got {self.nu}", ("nu", "ny"))
         bounds = self.input_bounds  # validates
         if not bounds.u_min <= self.u_initial <= bounds.u_max:
-            raise ParameterError(f"u_initial ({self.u_initial}) must lie in [u_min, u_max]")
-        if len(self.W) != 4 or any(not (w >= 0) for w in self.W) or abs(sum(self.W) - 1.0) > 1e-9:
-            raise ParameterError(f"W must be 4 weights >= 0 that sum to 1, got {self.W}")
-        if not 0.0 <= self.Ks <= 1.0:
-            raise ParameterError(f"Ks must be in [0, 1], got {self.Ks}")
-        for name in ("v_lin", "theta_lin", "s_lin"):
-            if not math.isfinite(getattr(self, name)):
-                raise ParameterError(f"{name} must be finite, got {getattr(self, name)}")
-        if self.max_consecutive_fallbacks is not None and self.max_consecutive_fallbacks < 0:
-            raise ParameterError(f"max_consecutive_fallbacks must be >= 0, got {self.max_consecutive_fallbacks}")
-        _ = (self.vehicle, self.structure, self.scores, self.qp_settings)  # their checks run here
+            raise ParameterError(f"u_initial ({self.u_initial}) must lie in [u_min, u_max] = [{self.u_min}, "
+                                 f"{self.u_max}]", ("u_initial", "u_min", "u_max"))
+        if len(self.W) != 4 or abs(sum(self.W) - 1.0) > 1e-9:
+            raise ParameterError(f"W must be 4 weights >= 0 that sum to 1, got {self.W}", ("W",))
+        try:
+            self.scores
+        except ParameterError as exc:
+            raise ParameterError(str(exc), ("score_LS", "score_IM", "score_VR")) from None
+        _ = (self.vehicle, self.structure, self.qp_settings)  # their own checks (eps_abs and eps_rel not both 0)
         try:
             grade_table(self.grade_rows_deg, self.grade_priorities)
+        except PolicyTableError as exc:
+            raise ParameterError(f"invalid policy table parameters: {exc}", ("grade_rows_deg",)) from exc
+        try:
             slip_table(self.slip_rows, self.slip_priorities)
         except PolicyTableError as exc:
-            raise ParameterError(f"invalid policy table parameters: {exc}") from exc
+            raise ParameterError(f"invalid policy table parameters: {exc}", ("slip_rows",)) from exc
 
     @property
     def input_bounds(self) -> InputBounds:
@@ -170,12 +181,9 @@ class LongitudinalMPCConfig:
 
     @property
     def qp_settings(self) -> QPSettings:
-        try:
-            return QPSettings(eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
-                              polish=self.polish, check_termination=self.check_termination,
-                              warm_starting=self.warm_start)
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
+        return QPSettings(eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
+                          polish=self.polish, check_termination=self.check_termination,
+                          warm_starting=self.warm_start)
 
 
 _INPUTS = (

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.base import ParameterError
+from controllers.base import ParameterError, check_ranges
 from controllers.longitudinal.carima import CarimaModel, PredictionBuilder, PredictionMatrices
 from controllers.longitudinal.vehicle_model import (
     AffineModel,
@@ -35,6 +35,7 @@ from controllers.longitudinal.vehicle_model import (
     speed_derivative,
     zoh_scalar,
 )
+from controllers.ranges import ranged
 
 __all__ = ["ModelStructure", "VehiclePredictor", "vehicle_carima"]
 
@@ -51,14 +52,11 @@ class ModelStructure:
         Time constant of a first-order actuator lag [s]; 0 means no lag.
     """
 
-    input_delay_steps: int = 0
-    actuator_time_constant: float = 0.0
+    input_delay_steps: int = ranged(0, "[0, 1000]", why="the prediction matrices grow with the delay")
+    actuator_time_constant: float = ranged(0.0, ">= 0")
 
     def __post_init__(self):
-        if self.input_delay_steps < 0:
-            raise ParameterError(f"input_delay_steps must be >= 0, got {self.input_delay_steps}")
-        if not self.actuator_time_constant >= 0:
-            raise ParameterError(f"actuator_time_constant must be >= 0, got {self.actuator_time_constant}")
+        check_ranges(self)
 
     @property
     def orders(self) -> tuple[int, int]:

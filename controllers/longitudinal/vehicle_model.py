@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.base import ParameterError
+from controllers.base import check_ranges
+from controllers.ranges import ranged
 
 __all__ = [
     "AffineModel",
@@ -66,24 +67,19 @@ class VehicleParameters:
         Speed scale of the smooth sign ``tanh(v / v_eps)`` of the rolling resistance [m/s].
     """
 
-    m: float = 1500.0
-    Cd: float = 0.30
-    rho: float = 1.2
-    Af: float = 2.2
-    Cr: float = 0.015
-    g: float = 9.81
-    k_beta: float = 2.0
-    v_eps: float = 0.1
+    m: float = ranged(1500.0, "> 0")
+    Cd: float = ranged(0.30, ">= 0")
+    rho: float = ranged(1.2, "> 0")
+    Af: float = ranged(2.2, "> 0")
+    Cr: float = ranged(0.015, ">= 0")
+    g: float = ranged(9.81, "> 0")
+    k_beta: float = ranged(2.0, ">= 0")
+    v_eps: float = ranged(0.1, "> 0")
     k_drag: float = field(init=False, repr=False)
     """Drag factor per unit mass ``k_d = Cd rho Af / (2 m)`` [1/m] (derived)."""
 
     def __post_init__(self):
-        for name in ("m", "rho", "Af", "g", "v_eps"):
-            if not getattr(self, name) > 0:
-                raise ParameterError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("Cd", "Cr", "k_beta"):
-            if not getattr(self, name) >= 0:
-                raise ParameterError(f"{name} must be >= 0, got {getattr(self, name)}")
+        check_ranges(self)
         object.__setattr__(self, "k_drag", 0.5 * self.Cd * self.rho * self.Af / self.m)
 
 

@@ -130,13 +130,13 @@ def build_controller(spec: ParticipantSpec, out: DocumentReader):
         try:
             config = controllers.make_config(registered.config_cls, parameters)
         except ParameterError as exc:
-            key = _named_parameter(str(exc), parameters)
-            out.add(join(join(spec.path, "parameters"), key) if key else join(spec.path, "parameters"), str(exc))
-            if key is None:
+            reported = _report_parameter_problems(exc.problems, spec, parameters, out)
+            if not reported:
                 return None
-            del parameters[key]
-        except (ValueError, TypeError) as exc:
-            out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
+            for key in reported:
+                del parameters[key]
+        except (ValueError, TypeError) as exc:  # a user's config that raises errors of its own
+            _report_parameter_problems([((), f"controller '{spec.controller}': {exc}")], spec, parameters, out)
             return None
     try:
         controller = registered.factory(config)
@@ -144,6 +144,26 @@ def build_controller(spec: ParticipantSpec, out: DocumentReader):
         out.add(join(spec.path, "parameters"), f"controller '{spec.controller}': {exc}")
         return None
     return ControllerParticipant(spec.name, controller, spec.controller)
+
+
+def _report_parameter_problems(problems, spec: ParticipantSpec, parameters: Mapping[str, Any],
+                               out: DocumentReader) -> set[str]:
+    """Each (names, message) of a controller's parameter problems, at the key of a parameter it is
+    about (of those given: one set by ``--set`` or a suite's ``set:`` first, so that the message
+    says where the value came from); returns the parameters named, or an empty set when a problem
+    names none of them (it is then reported at the ``parameters`` block)."""
+    where = join(spec.path, "parameters")
+    set_by = getattr(out, "set_by", {})
+    named: set[str] = set()
+    for names, message in problems:
+        given = [n for n in names if n in parameters] or [n for n in [_named_parameter(message, parameters)] if n]
+        if not given:
+            out.add(where, message)
+            return set()
+        key = next((n for n in given if join(where, n) in set_by), given[0])
+        out.add(join(where, key), message)
+        named.update(given)
+    return named
 
 
 def _named_parameter(message: str, parameters: Mapping[str, Any]) -> str | None:

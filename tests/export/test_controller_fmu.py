@@ -377,5 +377,6 @@ def test_export_controller_reports_a_parameter_the_controller_cannot_take(tmp_pa
     assert main(["export-controller", "longitudinal_mpc", str(out),
                  "--set", "input_delay_steps=100000000000000000000"]) == 1
     err = capsys.readouterr().err
-    assert err.startswith("cosim export-controller: error: controller 'longitudinal_mpc' cannot be built")
-    assert "OverflowError" in err and "Traceback" not in err and not out.exists()
+    assert err.startswith("cosim export-controller: error: controller 'longitudinal_mpc': parameter "
+                          "'input_delay_steps' must be an integer in [0, 1000], got 100000... (21 digits)")
+    assert "Traceback" not in err and not out.exists()

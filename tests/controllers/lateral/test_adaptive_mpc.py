@@ -81,11 +81,11 @@ def test_the_pacejka_twin_the_estimate_is_its_linear_range_stiffness(built_fmus)
 
 
 def test_adaptation_parameters_are_checked():
-    with pytest.raises(ParameterError, match="stiffness_resolution must be in"):
+    with pytest.raises(ParameterError, match=r"'stiffness_resolution' must be a number in \(0, 0.5\], got 0.0"):
         controllers.create("lateral_mpc", {"adaptation": "stiffness", "stiffness_resolution": 0.0})
     with pytest.raises(ParameterError, match=r"est_delay_max \(0.2 s\) must be below sample_period"):
         controllers.create("lateral_mpc", {"adaptation": "stiffness", "est_delay_max": 0.2})
-    with pytest.raises(ParameterError, match="est_\\*: the bounds"):
+    with pytest.raises(ParameterError, match=r"'est_low' must be a number in \(0, 1\), got 1.2"):
         controllers.create("lateral_mpc", {"adaptation": "stiffness", "est_low": 1.2})
     with pytest.raises(ParameterError, match="min_slip < max_slip"):
         controllers.create("lateral_mpc", {"adaptation": "stiffness", "est_max_slip": 1e-3})

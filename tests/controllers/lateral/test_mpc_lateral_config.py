@@ -74,16 +74,16 @@ def test_unknown_and_invalid_parameters_are_rejected():
         controllers.create("lateral_mpc", {"parameter_set": "truck"})
     with pytest.raises(ParameterError, match="must be an integer"):
         controllers.create("lateral_mpc", {"N": 20.5})
-    bad = [({"Nc": 30}, "Nc must be in"), ({"N": 0}, r"N must be in \[1, 1000\]"),
-           ({"N": 100000}, r"N must be in \[1, 1000\]"), ({"delta_max": -0.1}, "delta_max must be"),
+    bad = [({"Nc": 30}, "Nc must be in"), ({"N": 0}, r"'N' must be an integer in \[1, 1000\], got 0"),
+           ({"N": 100000}, r"'N' must be an integer in \[1, 1000\]"), ({"delta_max": -0.1}, "'delta_max' must be a finite number > 0, got -0.1"),
            ({"eps_abs": 0.0, "eps_rel": 0.0}, "cannot both be 0"),
-           ({"delta_rate_max": 0.0}, "delta_rate_max must be"), ({"target_lane": 0}, "target_lane != start_lane"),
+           ({"delta_rate_max": 0.0}, "'delta_rate_max' must be a finite number > 0"), ({"target_lane": 0}, "target_lane != start_lane"),
            ({"target_lane": 2}, "lane 2 does not exist"), ({"delta_initial": 0.6}, "delta_initial"),
-           ({"weights_preset": "custom", "w_psi": -1.0}, "w_psi must be"), ({"slack_weight": 0.0}, "slack_weight"),
-           ({"vx_lin": 0.0}, "vx_lin > 0"), ({"kf_r_Y": 0.0}, "r_Y must be > 0"), ({"alpha": 2.0}, "alpha"),
-           ({"m": -1.0}, "m must be"),
+           ({"weights_preset": "custom", "w_psi": -1.0}, "'w_psi' must be a finite number >= 0"), ({"slack_weight": 0.0}, "slack_weight"),
+           ({"vx_lin": 0.0}, "'vx_lin' must be a finite number > 0"), ({"kf_r_Y": 0.0}, "'kf_r_Y' must be a finite number > 0"), ({"alpha": 2.0}, "alpha"),
+           ({"m": -1.0}, "'m' must be a finite number > 0"),
            ({"scenario": "obstacle", "obstacle_lane": 5}, "lane 5 does not exist"),
-           ({"scenario": "lane_change", "lane_change_length": 0.0}, "lane_change_length must be")]
+           ({"scenario": "lane_change", "lane_change_length": 0.0}, "'lane_change_length' must be a finite number > 0")]
     for values, message in bad:
         with pytest.raises(ParameterError, match=message):
             controllers.create("lateral_mpc", values)

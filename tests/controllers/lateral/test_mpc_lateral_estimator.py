@@ -75,7 +75,7 @@ def test_undetectable_model_is_rejected():
     bad = type(aug)(aug.A, aug.B, np.zeros_like(aug.C), aug.steering, aug.heading)
     with pytest.raises(ValueError, match="not detectable"):
         kalman_gain(bad, KalmanCovariances())
-    with pytest.raises(ValueError, match="r_Y must be > 0"):
+    with pytest.raises(ValueError, match="'r_Y' must be a finite number > 0"):
         KalmanCovariances(r_Y=0.0)
 
 

@@ -97,7 +97,7 @@ def test_parameter_sets_and_per_tyre_stiffness():
     assert parameter_set("small_car") is SMALL
     with pytest.raises(ParameterError, match="unknown parameter set 'tiny'.*passenger_car"):
         parameter_set("tiny")
-    with pytest.raises(ParameterError, match="Cf must be"):
+    with pytest.raises(ParameterError, match="'Cf' must be a finite number > 0"):
         BicycleParameters(1.0, 1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0)
     # understeer gradient of the passenger car as documented for the FMU (docs/fmus.md)
     assert CAR.understeer_gradient == pytest.approx(0.01346, abs=5e-6)

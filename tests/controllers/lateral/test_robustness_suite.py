@@ -66,7 +66,7 @@ def test_the_clearance_monitor_is_a_plain_geometric_participant():
     assert monitor.step(0.0, {"X": 50.0, "Y": 4.0, "psi": 0.0})["clearance"] == pytest.approx(2.0)
     out = monitor.step(0.01, {"X": 50.0, "Y": 1.5, "psi": 0.0})  # overlapping: the penetration depth
     assert out["clearance"] == pytest.approx(-0.5) and out["clearance_min"] == pytest.approx(-0.5)
-    with pytest.raises(ParameterError, match="car_width must be > 0"):
+    with pytest.raises(ParameterError, match="'car_width' must be a finite number > 0"):
         controllers.create("obstacle_clearance", {"car_width": 0.0})
     with pytest.raises(ValueError, match="pose must be finite"):
         monitor.step(0.02, {"X": float("nan"), "Y": 0.0, "psi": 0.0})

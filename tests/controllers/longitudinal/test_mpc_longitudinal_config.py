@@ -53,17 +53,17 @@ def test_unknown_parameters_are_rejected_with_a_suggestion():
 
 @pytest.mark.parametrize("parameters, message", [
     ({"ny": 4, "nu": 5}, "nu must be in"),
-    ({"ny": -3}, r"ny must be in \[1, 1000\]"),
-    ({"ny": 100000}, r"ny must be in \[1, 1000\]"),  # a horizon whose dense matrices would not fit in memory
+    ({"ny": -3}, r"'ny' must be an integer in \[1, 1000\], got -3"),
+    ({"ny": 100000}, r"'ny' must be an integer in \[1, 1000\]"),  # a horizon whose dense matrices would not fit in memory
     ({"eps_abs": 0.0, "eps_rel": 0.0}, "cannot both be 0"),  # OSQP would refuse them with a traceback
-    ({"nu": 0}, "nu must be in"),
+    ({"nu": 0}, r"'nu' must be an integer in \[1, 1000\], got 0"),
     ({"u_min": 3.0}, "u_min"),
     ({"du_min": 0.3}, "du_min"),
     ({"sample_period": 0.0}, "sample_period"),
     ({"W": [0.5, 0.5, 0.5, 0.5]}, "sum to 1"),
     ({"W": [1.0, 0.0, 0.0]}, "4 weights"),
     ({"Ks": 1.5}, "Ks"),
-    ({"m": -1.0}, "m must be > 0"),
+    ({"m": -1.0}, "'m' must be a finite number > 0, got -1.0"),
     ({"score_LS": 5.0}, "LS <= IM <= VR"),
     ({"u_initial": 5.0}, "u_initial"),
     ({"input_delay_steps": -1}, "input_delay_steps"),

@@ -88,9 +88,9 @@ def test_zoh_with_zero_slope_is_an_integrator():
 
 
 def test_vehicle_parameters_reject_nonphysical_values():
-    with pytest.raises(ParameterError, match="m must be > 0"):
+    with pytest.raises(ParameterError, match="'m' must be a finite number > 0, got 0.0"):
         VehicleParameters(m=0.0)
-    with pytest.raises(ParameterError, match="Cr must be >= 0"):
+    with pytest.raises(ParameterError, match="'Cr' must be a finite number >= 0, got -0.1"):
         VehicleParameters(Cr=-0.1)
 
 
