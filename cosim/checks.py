@@ -10,12 +10,13 @@ from pathlib import Path
 from typing import Any
 
 
-def check_document(file: str, kind: str, overrides: dict[str, dict[str, Any]]) -> str:
+def check_document(file: str, kind: str, overrides: dict[str, dict[str, Any]], progress: bool = False) -> str:
+    """``progress``: show how a large suite's expansion and check go (:mod:`cosim.runtime.progress`)."""
     if kind == "suite":
         from cosim.validate import check_suite, load_suite
 
-        suite = load_suite(file, overrides)
-        check_suite(suite)  # every run built, every criterion's signals recorded
+        suite = load_suite(file, overrides, progress=progress)
+        check_suite(suite, progress=progress)  # every run built, every criterion's signals recorded
         return f"suite '{suite.name}': {len(suite.runs)} runs built, {len(suite.criteria)} criteria checked against their signals"
     if kind == "comparison":
         from cosim.studies.compare import load_comparison

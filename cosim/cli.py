@@ -230,7 +230,7 @@ def _check_other_kind(args: argparse.Namespace, kind: str) -> int:
     """``cosim check`` of a suite, a comparison or a plant definition: read and check it all."""
     from cosim.checks import check_document
 
-    print(f"{args.file}: ok ({check_document(args.file, kind, _overrides(args.set))})")
+    print(f"{args.file}: ok ({check_document(args.file, kind, _overrides(args.set), progress=not args.quiet)})")
     return 0
 
 
@@ -517,6 +517,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--static", action="store_true",
                    help="check the files only: do not load the FMUs' binaries and initialise them (by default "
                         "check instantiates and initialises every participant as 'run' does before step 0)")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="no progress while a large suite is expanded and checked (a bar on a terminal, a line "
+                        "every COSIM_PROGRESS_INTERVAL s in a log)")
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser(

@@ -120,7 +120,7 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
     baseline; ``baseline``: such a folder to compare each run against (:mod:`.baseline`; a
     folder that holds no baseline is a BaselineError before any run)."""
     started = time.perf_counter()
-    suite = load_suite(path, overrides)
+    suite = load_suite(path, overrides, progress=progress)  # a large matrix shows its expansion
     if baseline is not None and save_baseline is not None and Path(baseline).resolve() == Path(save_baseline).resolve():
         raise BaselineError(f"--baseline and --save-baseline name the same folder {baseline}: each run would be "
                             "compared with itself; save the new baseline elsewhere")
@@ -140,7 +140,7 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
     failed = True
     try:
         if not isinstance(pool, LocalWorkers):
-            check_suite(suite)  # else checked run by run while the first runs go (_run_checked_suite)
+            check_suite(suite, progress)  # else checked run by run while the first runs go (_run_checked_suite)
         out = Path(out)
         with OutputLock(out, "validate"):
             writer = None
@@ -259,9 +259,9 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
                 # The runs start as soon as each is checked; a problem in any run of the suite
                 # still ends it with ConfigError before any result is written.
                 wanted = {t.label for t in todo}
-                run_local(checked_tasks(suite, wanted, all_checked), workers, on_outcome, pool)
+                run_local(checked_tasks(suite, wanted, all_checked, progress), workers, on_outcome, pool)
                 if not checked[0]:  # no run to do (all reused): the check still has to pass
-                    check_suite(suite)
+                    check_suite(suite, progress)
     finally:
         if bar is not None:
             bar.close()

@@ -38,6 +38,7 @@ import itertools
 import json
 import math
 import os
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -187,7 +188,15 @@ def _parameter_values(reader: DocumentReader, node: LineDict, path: str) -> list
             return []
         num = reader.get(r, "num", sub, (int,), "an integer >= 1")
         start, stop = reader.number(r, "start", sub), reader.number(r, "stop", sub)
-        if num is None or start is None or stop is None or num < 1 or not _axis_size_ok(reader, num, sub, r):
+        if num is not None and num < 1:
+            reader.add(join(sub, "num"), r.line_of("num"), f"expected an integer >= 1 (how many values from start "
+                                                           f"to stop), got {num}")
+            return []
+        for key, bound in (("start", start), ("stop", stop)):
+            if bound is not None and not math.isfinite(bound):
+                reader.add(join(sub, key), r.line_of(key), f"expected a finite number, got {bound}")
+                return []
+        if num is None or start is None or stop is None or not _axis_size_ok(reader, num, sub, r):
             return []
         return [float(v) for v in np.linspace(start, stop, num)]
     r = reader.mapping(node["random"], sub, node.line_of("random"), required=("samples", "seed"),
@@ -233,8 +242,7 @@ def _axis(reader: DocumentReader, name: str, node: Any, path: str, line: int | N
         variants = [v for v in variants if v is not None]
         if not node:
             reader.add(path, line, "an axis needs at least one variant (an empty axis would make the matrix empty)")
-        labels = [v.label for v in variants]
-        duplicates = sorted({x for x in labels if labels.count(x) > 1})
+        duplicates = _repeated(v.label for v in variants)
         if duplicates:
             reader.add(path, line, f"duplicate variant labels: {', '.join(duplicates)}")
         return variants
@@ -280,7 +288,7 @@ _FILE_HASHES: dict[tuple[str, float, int], str] = {}
 
 def _file_hash(path: Path) -> str:
     stat = path.stat()
-    key = (str(path.resolve()), stat.st_mtime, stat.st_size)
+    key = (str(path), stat.st_mtime, stat.st_size)  # the path as given: resolving it per run cost 0.1 ms
     if key not in _FILE_HASHES:
         _FILE_HASHES[key] = sha256_of(path)
     return _FILE_HASHES[key]
@@ -326,10 +334,14 @@ def _criteria(reader: DocumentReader, top: LineDict) -> list[Criterion]:
         if "only" in item:
             criterion = replace(criterion, only=_only(reader, item, join(path, "only")))
         result.append(criterion)
-    names = [c.label() for c in result]
-    for duplicate in sorted({n for n in names if names.count(n) > 1}):
+    for duplicate in _repeated(c.label() for c in result):
         reader.add("criteria", top.line_of("criteria"), f"two criteria are named '{duplicate}'")
     return result
+
+
+def _repeated(items) -> list[str]:
+    """The items that occur more than once, sorted (in linear time: a suite has up to 10^7 runs)."""
+    return sorted(item for item, count in Counter(items).items() if count > 1)
 
 
 def _only(reader: DocumentReader, item: LineDict, path: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
@@ -409,12 +421,15 @@ def _matrix(reader: DocumentReader, top: LineDict, base: Path) -> list[list[tupl
     return result
 
 
-def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = None) -> Suite:
+def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = None,
+               progress: bool = False) -> Suite:
     """Read a suite file and expand its matrix into runs; ConfigError listing every problem.
 
     ``overrides`` (``cosim validate --set``: participant -> parameter -> value) apply to every
     run that has the participant, after its variants' (so the command line wins); they are part
-    of each run's hash. A participant no run has is an error."""
+    of each run's hash. A participant no run has is an error. ``progress``: show the expansion
+    of a large matrix (:mod:`cosim.runtime.progress`: a bar on a terminal, a line every
+    ``COSIM_PROGRESS_INTERVAL`` s in a log)."""
     path = Path(path)
     data = load_yaml(path)
     expect_kind(data, str(path), "suite")
@@ -443,8 +458,11 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
     texts: dict[str, str] = {}
     runs: list[RunTask] = []
     set_in_some_run: set[str] = set()
+    suite_name = reader.string(top, "name", "", default=path.stem) or path.stem
+    bar = _progress(size, f"{suite_name}: expanding the matrix", progress)
     for axes in blocks:
         for combination in itertools.product(*[[(name, v) for v in variants] for name, variants in axes]):
+            bar.update(len(runs))
             variant = _combine(list(combination))
             run_file = variant.run_file or str(base_path)
             if run_file not in texts:
@@ -461,6 +479,7 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
                            texts[run_file], variant.overrides, variant.fmus, variant.connects, "", limits)
             digest = _digest(fields_, apply_variant(spec, task)) if not spec.problems else "invalid"
             runs.append(replace(task, digest=digest))
+    bar.close()
     if not runs:
         reader.add("matrix", top.line_of("matrix") if "matrix" in top else top.line,
                    "the matrix expands to no run: a suite must run something")
@@ -469,8 +488,7 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
         reader.add("--set", None, f"no run of the suite has a participant '{participant}'"
                                   f"{did_you_mean(participant, everyone)}; participants: {', '.join(sorted(everyone))}")
     _check_criteria_apply(reader, top, criteria, runs)
-    labels = [r.label for r in runs]
-    for duplicate in sorted({x for x in labels if labels.count(x) > 1}):
+    for duplicate in _repeated(r.label for r in runs):
         reader.add("matrix", top.line_of("matrix"), f"two runs would be labelled '{duplicate}'")
     reader.raise_if_problems()
     results_url = reader.string(top, "results_url", "", default="") or None
@@ -480,9 +498,16 @@ def load_suite(path: Path | str, overrides: dict[str, dict[str, Any]] | None = N
         reader.raise_if_problems()
     baseline = _baseline_spec(reader, top)
     reader.raise_if_problems()
-    return Suite(path, reader.string(top, "name", "", default=path.stem) or path.stem,
-                 reader.string(top, "description", "", default="") or "", tuple(criteria), tuple(runs), limits,
-                 results_url, baseline)
+    return Suite(path, suite_name, reader.string(top, "description", "", default="") or "", tuple(criteria), tuple(runs),
+                 limits, results_url, baseline)
+
+
+def _progress(total: int, label: str, enabled: bool):
+    """The progress of preparing ``total`` runs (:class:`cosim.runtime.progress.Progress`; off
+    unless ``enabled``): nothing shows for work done within a second (a bar) or an interval (lines)."""
+    from cosim.runtime.progress import Progress
+
+    return Progress(total, label, "run", enabled=enabled)
 
 
 def _baseline_spec(reader: DocumentReader, top: LineDict) -> BaselineSpec:
@@ -502,30 +527,35 @@ def _baseline_spec(reader: DocumentReader, top: LineDict) -> BaselineSpec:
     return BaselineSpec(tuple(signals), tolerance)
 
 
-def check_suite(suite: Suite) -> None:
+def check_suite(suite: Suite, progress: bool = False) -> None:
     """Build every run (no stepping) and check the criteria's signals; ConfigError on problems.
 
     Problems are named with the run's label, so a variation that does not fit the base run
     (an FMU without a parameter the suite sets, a swap of a participant that is not an FMU, a
-    re-wiring that closes an algebraic loop) is found before anything runs.
+    re-wiring that closes an algebraic loop) is found before anything runs. ``progress``: show
+    how many runs are checked (as :func:`load_suite`).
     """
-    problems: list[Problem] = []
-    for task in suite.runs:
-        problems.extend(check_task(suite, task))
-    if problems:
-        raise ConfigError(problems)
+    for _ in checked_tasks(suite, set(), progress=progress):
+        pass
 
 
-def checked_tasks(suite: Suite, wanted: set[str] | None = None, done: Callable[[], None] | None = None):
+def checked_tasks(suite: Suite, wanted: set[str] | None = None, done: Callable[[], None] | None = None,
+                  progress: bool = False):
     """The suite's tasks (those labelled in ``wanted``, default all), each yielded once it is
     checked (:func:`check_task`): a pool can start the first runs while the others are checked.
-    After the last, ConfigError with every problem of the suite, or ``done()``."""
+    After the last, ConfigError with every problem of the suite, or ``done()``. ``progress``:
+    show how many runs are checked (as :func:`load_suite`)."""
     problems: list[Problem] = []
-    for task in suite.runs:
-        found = check_task(suite, task)
-        problems.extend(found)
-        if not problems and (wanted is None or task.label in wanted):
-            yield task
+    bar = _progress(len(suite.runs), f"{suite.name}: checking the runs", progress)
+    try:
+        for index, task in enumerate(suite.runs):
+            bar.update(index)
+            found = check_task(suite, task)
+            problems.extend(found)
+            if not problems and (wanted is None or task.label in wanted):
+                yield task
+    finally:
+        bar.close()
     if problems:
         raise ConfigError(problems)
     if done is not None:

@@ -216,3 +216,57 @@ def test_suites_that_would_run_nothing_or_mis_swap_are_rejected(built_fmus, tmp_
 def _write(path, text):
     path.write_text(text)
     return path
+
+
+@pytest.mark.parametrize("axis, message", [
+    ("{parameter: plant.m, range: {start: 1000, stop: 2000, num: -5}}",
+     "matrix.mass.range.num: expected an integer >= 1 (how many values from start to stop), got -5"),
+    ("{parameter: plant.m, range: {start: 1000, stop: 2000, num: 0}}",
+     "matrix.mass.range.num: expected an integer >= 1 (how many values from start to stop), got 0"),
+    ("{parameter: plant.m, range: {start: .nan, stop: 2000, num: 3}}",
+     "matrix.mass.range.start: expected a finite number, got nan"),
+    ("{parameter: plant.m, range: {start: 1000, stop: .inf, num: 3}}",
+     "matrix.mass.range.stop: expected a finite number, got inf"),
+    ("{parameter: plant.m, random: {low: 1000, high: 2000, samples: -5, seed: 1}}",
+     "matrix.mass.random.samples: expected an integer >= 1, got -5"),
+])
+def test_an_axis_of_no_values_names_its_key_and_the_rule(built_fmus, tmp_path, axis, message):
+    """``num: -5`` was "the matrix expands to no run"; a NaN bound gave runs labelled nan."""
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    with pytest.raises(ConfigError) as info:
+        load_suite(suite_file(tmp_path, f"gain: [{{label: a}}]\nmass: {axis}\n", CRITERIA))
+    (problem,) = info.value.problems
+    assert str(problem).endswith(message) and "expands to no run" not in str(info.value), str(problem)
+
+
+def _large_suite(tmp_path, fmu, criteria=CRITERIA):
+    """400 runs of the PI suite (20 masses x 20 gains)."""
+    base_run(tmp_path, fmu)
+    return suite_file(tmp_path, "mass: {parameter: plant.m, range: {start: 1000, stop: 2000, num: 20}}\n"
+                                "kp: {parameter: ctrl.kp, range: {start: 0.5, stop: 1.5, num: 20}}\n", criteria)
+
+
+def test_a_large_suite_shows_progress_while_it_is_expanded_and_checked(built_fmus, tmp_path):
+    """Before its first run a suite is expanded and every run is built: with 100,000 runs that
+    took minutes without a line. Now a log gets a line every COSIM_PROGRESS_INTERVAL s (a terminal
+    a bar), for ``cosim check`` and ``cosim validate``; --quiet shows none."""
+    from cosim_process import run
+
+    path = _large_suite(tmp_path, built_fmus["VehicleLongitudinal"])
+    env = {**__import__("os").environ, "COSIM_PROGRESS_INTERVAL": "0.01"}
+    checked = run("check", str(path), env=env)
+    assert checked.returncode == 0 and "400 runs built" in checked.stdout, checked.stderr
+    lines = checked.stderr.splitlines()
+    assert any(line.startswith("t: expanding the matrix: ") and line.endswith(" left") for line in lines), lines
+    checking = [line for line in lines if line.startswith("t: checking the runs: ")]
+    assert checking and "/400 runs (" in checking[-1], lines
+    assert all("\r" not in line and "\x1b" not in line for line in lines)  # a log: plain lines, no bar
+    quiet = run("check", str(path), "-q", env=env)
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
+    bad = _large_suite(tmp_path, built_fmus["VehicleLongitudinal"], '- "max(plant.vv) < 1"\n')  # nothing runs
+    for workers in ("0", "2"):
+        validated = run("validate", str(bad), "--out", str(tmp_path / "out"), "--workers", workers, env=env)
+        assert validated.returncode == 1 and "400 problems found" in validated.stderr
+        assert "t: checking the runs: " in validated.stderr and "t: expanding the matrix: " in validated.stderr
+        quiet = run("validate", str(bad), "--out", str(tmp_path / "out"), "--workers", workers, "-q", env=env)
+        assert quiet.returncode == 1 and quiet.stderr.startswith("cosim validate: error: 400 problems found:")
