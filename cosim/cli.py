@@ -105,12 +105,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                                          f"use csv and/or parquet")])
     if args.parquet and "parquet" not in formats:
         formats = (*formats, "parquet")
+    from cosim.report.plot import planned_plot
+
+    plot = planned_plot(out) if args.plot else None  # a link at results.png is refused before the run
     result = run_system(system, out, formats, overrides, progress=not args.quiet)
     meta = result.metadata
-    if args.plot:
-        from cosim.report.plot import plot_results
-
-        plot_results(out)
+    if plot is not None:
+        plot()
     if not result.ok:
         print(f"cosim run: error: {result.error}", file=sys.stderr)
         print(f"cosim run: {meta['steps_completed']} of {meta['steps_total']} steps done; "

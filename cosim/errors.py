@@ -238,6 +238,17 @@ class ResultsWriteError(CosimError):
         super().__init__(f"cannot write {self.path}: {self.reason}")
 
 
+class LinkedOutputError(ResultsWriteError):
+    """A file or folder cosim would create or replace inside an output folder is a symbolic link
+    (dangling or not): cosim never writes through one. Attributes: ``path`` and ``target`` (where
+    the link points)."""
+
+    def __init__(self, path, target: str):
+        self.target = target
+        super().__init__(path, OSError(0, f"it is a symbolic link (to {target}); cosim writes nothing through a "
+                                          f"link inside an output folder: remove the link or choose another folder"))
+
+
 class ClusterError(CosimError):
     """The Dask scheduler given with ``--dask`` cannot be reached (or refused the client)."""
 

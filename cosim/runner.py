@@ -25,6 +25,7 @@ from importlib import metadata as _metadata
 from pathlib import Path
 from typing import Any
 
+from cosim.documents.outputs import output_folder, refuse_link, replace_text
 from cosim.errors import ResultsWriteError, RunInterrupted, RunTimeout
 from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master.connections import split_signal
@@ -180,14 +181,9 @@ def strict_json(value: Any) -> Any:
 
 def _write_json(path: Path, data: dict) -> None:
     """Write strict JSON atomically (a temporary file renamed into place); ResultsWriteError
-    (and no temporary file left) when the disk refuses."""
-    tmp = path.with_suffix(".json.tmp")
-    try:
-        tmp.write_text(json.dumps(strict_json(data), indent=2, default=str, allow_nan=False) + "\n")
-        tmp.replace(path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise ResultsWriteError(path, exc) from None
+    (and no temporary file left) when the disk refuses, LinkedOutputError for a symbolic link at
+    the file or its temporary name (never written through)."""
+    replace_text(path, json.dumps(strict_json(data), indent=2, default=str, allow_nan=False) + "\n")
 
 
 def _with_step_counter(bar, reporter):
@@ -257,7 +253,12 @@ def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: 
     execution = Execution(algorithm, spec.time.start, spec.time.stop, [recorder])  # checks the time grid
     if out is not None:
         recorder.sinks = _open_sinks(out, recorder.columns, types, formats)
-        _write_json(out / "run.json", metadata)
+        try:
+            _write_json(out / "run.json", metadata)
+        except BaseException:
+            for sink in recorder.sinks:
+                sink.close()
+            raise
     run = _RunState(system, execution, recorder, metadata, out, child_reporter(), last_words)
     limits = spec.limits
     guard = RunGuard(limits.run_timeout, limits.call_timeout, execution.live_progress,
@@ -313,8 +314,14 @@ def _frame_of(recorder: Recorder, out: Path | None):
     return frame
 
 
+RUN_FILES = ("results.csv", "results.parquet", "results.parquet.tmp", "results.parquet.parts", "run.json",
+             "run.json.tmp", "metrics.json", "metrics.json.tmp")  # what a run writes in its folder
+
+
 def _open_sinks(out: Path, columns: list[str], types: dict[str, str], formats: tuple[str, ...]) -> list:
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
+    for name in RUN_FILES:  # before anything is written: a link planted at any of them is refused
+        refuse_link(out / name)
     for stale in ("results.csv", "results.parquet", "metrics.json"):
         (out / stale).unlink(missing_ok=True)
     sinks = []
@@ -323,10 +330,12 @@ def _open_sinks(out: Path, columns: list[str], types: dict[str, str], formats: t
             sinks.append(CsvSink(out / "results.csv", columns, types))
         if "parquet" in formats:
             sinks.append(ParquetSink(out / "results.parquet", columns, types))
-    except OSError as exc:
+    except BaseException as exc:
         for sink in sinks:
             sink.close()
-        raise ResultsWriteError(getattr(exc, "filename", None) or out, exc) from None
+        if isinstance(exc, OSError):
+            raise ResultsWriteError(getattr(exc, "filename", None) or out, exc) from None
+        raise
     return sinks
 
 

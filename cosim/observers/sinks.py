@@ -20,6 +20,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Protocol
 
+from cosim.documents.outputs import make_folder, open_new
 from cosim.errors import ResultsWriteError
 from cosim.master.values import FMI_TYPES
 
@@ -54,7 +55,7 @@ class CsvSink:
         self._convert = [(i, f) for i, f in self._convert if f is not None]
         texts = any(FMI_TYPES.get(types.get(c, "Float64"), FMI_TYPES["Float64"]).kind in ("String", "Binary")
                     for c in columns)
-        self._stream = open(self.path, "w", newline="")
+        self._stream = open_new(self.path, "w", newline="")  # a link at the name is refused, not followed
         self._writer = csv.writer(self._stream, quoting=csv.QUOTE_NONNUMERIC if texts else csv.QUOTE_MINIMAL)
         self._good = 0  # the file's length after the last chunk that reached the disk whole
         self._append([columns])
@@ -116,7 +117,7 @@ class ParquetSink:
 
         self.path = Path(path)
         self.parts = self.path.with_name(self.path.name + PARTS_SUFFIX)
-        self.parts.mkdir(parents=True, exist_ok=True)
+        make_folder(self.parts, inside=self.path.parent)  # a link there is refused, not written through
         for stale in self.parts.glob("part-*"):
             stale.unlink()
         self._pa, self._pq = pa, pq
@@ -131,9 +132,11 @@ class ParquetSink:
         self._group_rows = 0
         self._group_limit = max(1, ROW_GROUP_BYTES // (8 * max(1, len(columns))))
         self._stream_path = self.path.with_name(self.path.name + ".tmp")
+        self._stream_file = open_new(self._stream_path, "wb")
         try:
-            self._stream = pq.ParquetWriter(self._stream_path, self._schema)
+            self._stream = pq.ParquetWriter(self._stream_file, self._schema)
         except OSError as exc:
+            self._stream_file.close()
             raise ResultsWriteError(self._stream_path, exc) from None
 
     def _part(self, index: int) -> Path:
@@ -148,7 +151,8 @@ class ParquetSink:
         target = self._part(self._count)
         tmp = target.with_suffix(".tmp")
         try:
-            self._pq.write_table(table, tmp)
+            with open_new(tmp, "wb") as stream:
+                self._pq.write_table(table, stream)
             os.replace(tmp, target)
         except OSError as exc:
             tmp.unlink(missing_ok=True)
@@ -166,6 +170,7 @@ class ParquetSink:
             self._stream.write_table(_concat(self._group))
         except OSError:  # the parts are complete: close() merges them instead
             self._stream = None
+            self._stream_file.close()
         self._group, self._group_rows = [], 0
 
     def close(self) -> None:
@@ -181,11 +186,13 @@ class ParquetSink:
                 if self._count == 0:
                     stream.write_table(self._schema.empty_table())
                 stream.close()
-                os.replace(self._stream_path, self.path)
+                self._stream_file.close()
+                os.replace(self._stream_path, self.path)  # a rename replaces a link, never writes through it
                 shutil.rmtree(self.parts, ignore_errors=True)
                 return
             except OSError:
                 pass
+        self._stream_file.close()
         self._stream_path.unlink(missing_ok=True)
         merge_parquet_parts(self.path, self._schema)
 
@@ -208,7 +215,7 @@ def merge_parquet_parts(path: Path, schema=None) -> bool:
 
     path = Path(path)
     parts_dir = path.with_name(path.name + PARTS_SUFFIX)
-    if not parts_dir.is_dir():
+    if parts_dir.is_symlink() or not parts_dir.is_dir():  # a link planted there is not ours to read or remove
         return False
     parts = sorted(parts_dir.glob("part-*.parquet"))
     if schema is None and parts:
@@ -216,7 +223,7 @@ def merge_parquet_parts(path: Path, schema=None) -> bool:
     tmp = path.with_name(path.name + ".tmp")
     try:
         if schema is not None:
-            with pq.ParquetWriter(tmp, schema) as writer:
+            with open_new(tmp, "wb") as stream, pq.ParquetWriter(stream, schema) as writer:
                 batch, rows = [], 0
                 for part in parts:  # row groups of about ROW_GROUP_ROWS rows, not one per chunk
                     with pq.ParquetFile(part) as reader:

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.documents.outputs import save_figure
+
 
 def _decided(frame, column: str, every: int = 1, in_its_row: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """(t_k, value decided at t_k) for a controller output column; ``every``: the controller's
@@ -109,7 +111,7 @@ def longitudinal_figure(frames: Mapping[str, object], reference: str, target: Pa
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize="small", frameon=False)
     fig.suptitle(title or "comparison")
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    fig.savefig(target, dpi=110)
+    save_figure(fig, target, dpi=110)
     plt.close(fig)
     return target
 
@@ -227,7 +229,7 @@ def lateral_figure(frames: Mapping[str, object], reference: str, target: Path, t
     ax_steer.legend(fontsize="x-small", frameon=False, loc="lower left", ncol=2)
     fig.suptitle(title or "lateral control")
     fig.tight_layout()
-    fig.savefig(target, dpi=110)
+    save_figure(fig, target, dpi=110)
     plt.close(fig)
     return target
 
@@ -252,7 +254,7 @@ def generic_figure(frames: Mapping[str, object], reference: str, target: Path, t
     axes[-1, 0].set_xlabel("time [s]")
     fig.suptitle(title or "comparison")
     fig.tight_layout()
-    fig.savefig(target, dpi=100)
+    save_figure(fig, target, dpi=100)
     plt.close(fig)
     return target
 

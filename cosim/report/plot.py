@@ -10,7 +10,10 @@ Binary columns are not drawn.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
+
+from cosim.documents.outputs import refuse_link, save_figure
 
 _MAX_PANELS = 8
 
@@ -77,9 +80,17 @@ def plot_results(path: Path | str, out: Path | str | None = None, signals: list[
     import matplotlib.pyplot as plt
 
     fig = results_figure(read_results(path), meta, signals, path.stem)
-    fig.savefig(target, dpi=110)
+    save_figure(fig, target, dpi=110)
     plt.close(fig)
     return target
+
+
+def planned_plot(folder: Path | str) -> Callable[[], Path]:
+    """``plot_results(folder)``, to call once a run has written its results there; the figure's
+    name (``results.png``) is checked now: a link planted there is refused before the run, not
+    after it."""
+    refuse_link(Path(folder) / "results.png")
+    return lambda: plot_results(folder)
 
 
 def results_figure(frame, meta: dict, signals: list[str] | None = None, fallback_name: str = "run"):

@@ -25,6 +25,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from cosim.documents.outputs import replace_text
+from cosim.errors import ResultsWriteError
+
 PROGRESS_ENV = "COSIM_PROGRESS_FILE"
 FAULT_ENV = "COSIM_FAULT_FILE"
 RECORD_BYTES = 4096
@@ -197,12 +200,10 @@ def _complete_run_json(out: Path, record: dict[str, Any], dump: str) -> None:
     metadata.update(status="crashed", crash=record)
     if dump:
         metadata["crash"]["fault_dump"] = dump.strip().splitlines()[-40:]
-    tmp = path.with_suffix(".json.tmp")
-    try:
-        tmp.write_text(json.dumps(metadata, indent=2, default=str) + "\n")  # as read: strict JSON
-        tmp.replace(path)
-    except OSError:
-        tmp.unlink(missing_ok=True)
+    try:  # as read: strict JSON; never through a link at run.json or run.json.tmp
+        replace_text(path, json.dumps(metadata, indent=2, default=str) + "\n")
+    except ResultsWriteError:
+        pass
 
 
 def _merge_parquet_parts(out: Path) -> None:

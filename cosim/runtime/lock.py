@@ -17,7 +17,8 @@ import os
 import sys
 from pathlib import Path
 
-from cosim.errors import OutputBusyError, ResultsWriteError
+from cosim.documents.outputs import open_descriptor, output_folder
+from cosim.errors import OutputBusyError
 
 try:
     import fcntl
@@ -37,16 +38,12 @@ class OutputLock:
 
     def acquire(self) -> OutputLock:
         """Take the lock; OutputBusyError if another process holds it, ResultsWriteError if the
-        folder cannot be made or written (a file of that name, a read-only place)."""
-        if self.folder.exists() and not self.folder.is_dir():
-            raise ResultsWriteError(self.folder, NotADirectoryError(0, "it is a file, not a folder"))
-        try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            if fcntl is None:
-                return self
-            fd = os.open(self.folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise ResultsWriteError(self.folder, exc) from None
+        folder cannot be made or written (a file of that name, a read-only place), LinkedOutputError
+        if the lock file is a symbolic link (never followed: its target stays as it is)."""
+        output_folder(self.folder)  # it may be a link: the user chose it; a link in it is refused
+        if fcntl is None:
+            return self
+        fd = open_descriptor(self.folder / LOCK_NAME, read=True, truncate=False)  # a link there: refused
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

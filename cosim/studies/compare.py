@@ -33,6 +33,7 @@ from typing import Any
 
 from cosim.documents.kinds import expect_kind
 from cosim.documents.loader import load_yaml
+from cosim.documents.outputs import make_folder, open_new, refuse_link, write_text
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import ConfigError, Problem
 from cosim.runtime.lock import OutputLock
@@ -113,7 +114,8 @@ def _run_all(comparison: Comparison, out: Path, progress: bool):
         if system.spec.metrics is None:
             raise ConfigError([Problem(str(comparison.file), None, f"runs.{run.name}",
                                        f"{run.run_file.name} defines no metrics: add 'metrics:' to it")])
-        result = run_system(system, out / run.name, system.spec.formats, run.overrides, progress=progress)
+        folder = make_folder(out / run.name, inside=out)  # a link there would take the run elsewhere
+        result = run_system(system, folder, system.spec.formats, run.overrides, progress=progress)
         if not result.ok:
             if len(result.frame) < 2:
                 raise ConfigError([Problem(str(comparison.file), None, f"runs.{run.name}",
@@ -192,18 +194,24 @@ def run_comparison(path: Path | str, out: Path | str, progress: bool = False) ->
         return _run_comparison(comparison, out, progress)
 
 
+COMPARISON_FILES = ("metrics.csv", "metrics.md", "comparison.png", "comparison.json")  # beside the runs' folders
+
+
 def _run_comparison(comparison, out: Path, progress: bool) -> dict[str, Any]:
     import pandas as pd
 
     from cosim.report.figures import FIGURES
 
+    for name in (*COMPARISON_FILES, *(run.name for run in comparison.runs)):  # refused before any run
+        refuse_link(out / name)
     results = _run_all(comparison, out, progress)
     rows = _table_rows(comparison, results)
-    pd.DataFrame(rows).to_csv(out / "metrics.csv", index=False)
+    with open_new(out / "metrics.csv", newline="") as stream:
+        pd.DataFrame(rows).to_csv(stream, index=False)
     table = markdown_table(rows)
     title = (f"{comparison.name}: eq 13 cost reduction of '{comparison.reference}' against each baseline"
              if any("eq13_cost_reduction_percent" in r for r in rows) else f"{comparison.name}: metrics per run")
-    (out / "metrics.md").write_text(f"# {title}\n\n{table}")
+    write_text(out / "metrics.md", f"# {title}\n\n{table}")
     frames = {run.label: results[run.name].frame for run in comparison.runs}
     reference_label = next(r.label for r in comparison.runs if r.name == comparison.reference)
     metadata = {run.label: results[run.name].metadata for run in comparison.runs}
@@ -211,5 +219,5 @@ def _run_comparison(comparison, out: Path, progress: bool) -> dict[str, Any]:
                                         title=comparison.name, metadata=metadata)
     summary = {"name": comparison.name, "file": str(comparison.file), "reference": comparison.reference,
                "figure": str(figure), "rows": rows}
-    (out / "comparison.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    write_text(out / "comparison.json", json.dumps(summary, indent=2, default=str) + "\n")
     return summary

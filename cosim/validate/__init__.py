@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from cosim.description.run import Limits
+from cosim.documents.outputs import make_folder, open_new, refuse_link, replace_bytes, replace_text, write_text
 from cosim.runtime.guard import InterruptOnSignals
 from cosim.runtime.lock import OutputLock
 from cosim.validate.baseline import (
@@ -69,19 +70,14 @@ def _run_dir(out: Path, task: RunTask) -> Path:
 
 
 def _store(out: Path, task: RunTask, outcome: RunOutcome) -> None:
-    folder = _run_dir(out, task)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = make_folder(_run_dir(out, task), inside=out)  # no link at runs/ or runs/<digest>/, nor at a file
     if outcome.results is not None:
-        tmp = folder / "results.parquet.tmp"
-        tmp.write_bytes(outcome.results)
-        tmp.replace(folder / "results.parquet")
+        replace_bytes(folder / "results.parquet", outcome.results)
     record = {"label": task.label, "axes": dict(task.axes), "digest": task.digest, "status": outcome.status,
               "error": outcome.error, "worker": outcome.worker, "overrides": task.overrides,
               "fmus": task.fmus, "connects": task.connects, "run_file": task.run_file,
               "metadata": outcome.metadata}
-    tmp = folder / "run.json.tmp"
-    tmp.write_text(json.dumps(record, indent=2, default=str) + "\n")
-    tmp.replace(folder / "run.json")
+    replace_text(folder / "run.json", json.dumps(record, indent=2, default=str) + "\n")
 
 
 def _load_stored(out: Path, task: RunTask) -> RunOutcome | None:
@@ -190,7 +186,9 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
                        started: float, pool: LocalWorkers | DaskCluster | None = None,
                        baselines: _Baselines | None = None) -> SuiteResult:
     baselines = baselines or _Baselines()
-    (out / "runs").mkdir(parents=True, exist_ok=True)
+    make_folder(out / "runs", inside=out)
+    for name in REPORT_FILES:  # refused before any run rather than after all of them
+        refuse_link(out / name)
     outcomes: dict[str, RunOutcome] = {}
     todo: list[RunTask] = []
     for task in suite.runs:
@@ -275,6 +273,9 @@ def _run_checked_suite(suite: Suite, out: Path, workers: int, dask: str | None, 
     return SuiteResult(suite, verdicts, out, elapsed, len(todo), reused)
 
 
+REPORT_FILES = ("junit.xml", "summary.md", "report.html", "verdicts.csv")  # a suite's reports in its folder
+
+
 def _write_reports(out: Path, suite: Suite, verdicts: list[Verdict], frames: dict[str, Any], elapsed: float,
                    executed: int, reused: int, baselines: _Baselines) -> None:
     import pandas as pd
@@ -287,10 +288,11 @@ def _write_reports(out: Path, suite: Suite, verdicts: list[Verdict], frames: dic
                 f"{baselines.reference.index.get('versions', {}).get('cosim', '?')}), band rel {t.rel:g}, "
                 f"abs {t.abs:g}, time {t.time:g} s")
     summary = markdown_summary(suite.name, suite.criteria, verdicts, elapsed, executed, reused, note)
-    (out / "summary.md").write_text(summary, encoding="utf-8")
+    write_text(out / "summary.md", summary)
     write_html(out / "report.html", summary, suite.name, suite.criteria, verdicts, frames,
                baselines.comparisons if baselines.reference is not None else None)
-    pd.DataFrame([v.as_dict() for v in verdicts]).to_csv(out / "verdicts.csv", index=False)
+    with open_new(out / "verdicts.csv", newline="") as stream:
+        pd.DataFrame([v.as_dict() for v in verdicts]).to_csv(stream, index=False)
 
 
 def _partial_frame(outcome: RunOutcome):

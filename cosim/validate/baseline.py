@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.documents.outputs import make_folder, open_new, refuse_link, write_text
 from cosim.errors import CosimError
 from cosim.validate.band import SignalComparison, Tolerance, compare_signal, series_problem
 from cosim.validate.criteria import resolve_signal
@@ -78,10 +79,10 @@ class BaselineWriter:
 
     def __init__(self, folder: Path | str, suite, versions: dict[str, str]):
         self.folder = Path(folder)
-        (self.folder / "runs").mkdir(parents=True, exist_ok=True)
+        make_folder(self.folder / "runs", inside=self.folder)  # no link at runs/ (nor at the files)
         # an interrupted save must not leave an old index pointing at files this one rewrote:
         # until close() the folder holds no baseline
-        (self.folder / INDEX).unlink(missing_ok=True)
+        refuse_link(self.folder / INDEX).unlink(missing_ok=True)
         self.suite = suite
         self.index: dict[str, Any] = {
             "format": FORMAT, "suite": suite.name, "suite_file": str(suite.file), "versions": versions,
@@ -93,7 +94,8 @@ class BaselineWriter:
                                columns)
         name = f"runs/{slug(task.label)}.parquet"
         numeric = [c for c in keep if frame[c].dtype.kind in "fiub"]  # a String or Binary column has no band
-        frame[["time", *numeric]].to_parquet(self.folder / name, index=False)
+        with open_new(self.folder / name, "wb") as stream:
+            frame[["time", *numeric]].to_parquet(stream, index=False)
         keep = numeric
         self.index["runs"][task.label] = {
             "file": name, "digest": task.digest, "signals": keep, "rows": int(len(frame)),
@@ -102,7 +104,7 @@ class BaselineWriter:
             "versions": metadata.get("versions", {})}
 
     def close(self) -> None:
-        (self.folder / INDEX).write_text(json.dumps(self.index, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        write_text(self.folder / INDEX, json.dumps(self.index, indent=1, sort_keys=True) + "\n")
 
 
 class Baseline:

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.documents.outputs import make_folder, open_new, output_folder, refuse_link, write_text
+
 FMI_VERSIONS = ("1.0", "2.0", "3.0")
 TYPES = {"cs": "co-simulation", "me": "model-exchange"}
 
@@ -216,7 +218,7 @@ def run_case(case: Case, out: Path, max_outliers: float = 0.0, tool_version: str
         return verdict("rejected", "; ".join(p.message for p in exc.problems[:3]))
     except (CosimError, ValueError, OSError) as exc:
         return verdict("rejected", str(exc))
-    result = run_system(system, run_dir)
+    result = run_system(system, make_folder(run_dir, inside=out))  # a link on the way is refused
     if not result.ok:
         return verdict("failed", f"{type(result.error).__name__}: {result.error}", frame=result.frame)
     from cosim.validate.band import span_problem
@@ -239,18 +241,20 @@ def run_case(case: Case, out: Path, max_outliers: float = 0.0, tool_version: str
 def _write_result(case: Case, out: Path, verdict: Verdict, frame, tool_version: str) -> None:
     folder = out / "results" / case.fmi_version / case.fmi_type / case.platform / "cosim" / (tool_version or "dev") \
         / case.tool / case.tool_version / case.model
-    folder.mkdir(parents=True, exist_ok=True)
+    make_folder(folder, inside=out)  # no link on the way (results/, FMI version, ..., model)
     for name in ("passed", "failed", "rejected"):
         (folder / name).unlink(missing_ok=True)
-    (folder / verdict.status).write_text(verdict.reason + "\n")
-    (folder / "ReadMe.txt").write_text(
+    write_text(folder / verdict.status, verdict.reason + "\n")
+    write_text(
+        folder / "ReadMe.txt",
         f"{case.model}.fmu ({case.tool} {case.tool_version}, FMI {case.fmi_version} {case.fmi_type}) imported with "
         f"cosim {tool_version}: fixed communication step from {case.model}_ref.opt, inputs from "
         f"{case.model}_in.csv if given, compared with {case.model}_ref.csv by fmpy.util.validate_signal.\n"
         f"Verdict: {verdict.status}: {verdict.reason}\n")
     if frame is not None and len(frame):
         columns = {"time": "time", **{c: c.removeprefix("fmu.") for c in frame.columns if c.startswith("fmu.")}}
-        frame[list(columns)].rename(columns=columns).to_csv(folder / f"{case.model}_out.csv", index=False)
+        with open_new(folder / f"{case.model}_out.csv", newline="") as stream:
+            frame[list(columns)].rename(columns=columns).to_csv(stream, index=False)
 
 
 def _junit(path: Path, verdicts: list[Verdict], elapsed: float) -> None:
@@ -267,7 +271,8 @@ def _junit(path: Path, verdicts: list[Verdict], elapsed: float) -> None:
     root = ET.Element("testsuites", name="crosscheck", tests=str(len(verdicts)), failures=str(failed))
     root.append(suite)
     ET.indent(root)
-    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+    with open_new(path, "wb") as stream:
+        ET.ElementTree(root).write(stream, encoding="utf-8", xml_declaration=True)
 
 
 def markdown(verdicts: list[Verdict]) -> str:
@@ -289,7 +294,9 @@ def run_crosscheck(root: Path | str, out: Path | str, max_outliers: float = 0.0,
     if not math.isfinite(max_outliers) or not 0 <= max_outliers < 1:
         raise ValueError(f"max_outliers must be a fraction in [0, 1), not {max_outliers!r}")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
+    for name in ("crosscheck.md", "crosscheck.json", "junit.xml"):  # refused before any case runs
+        refuse_link(out / name)
     started = _time.perf_counter()
     verdicts = []
     for case in find_cases(Path(root)):
@@ -297,7 +304,7 @@ def run_crosscheck(root: Path | str, out: Path | str, max_outliers: float = 0.0,
         if progress is not None:
             progress(verdicts[-1])
     elapsed = _time.perf_counter() - started
-    (out / "crosscheck.md").write_text(markdown(verdicts))
-    (out / "crosscheck.json").write_text(json.dumps([asdict(v) for v in verdicts], indent=2) + "\n")
+    write_text(out / "crosscheck.md", markdown(verdicts))
+    write_text(out / "crosscheck.json", json.dumps([asdict(v) for v in verdicts], indent=2) + "\n")
     _junit(out / "junit.xml", verdicts, elapsed)
     return verdicts

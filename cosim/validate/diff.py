@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from cosim.documents.outputs import save_figure
 from cosim.errors import CosimError
 from cosim.validate.band import Tolerance
 from cosim.validate.baseline import RunComparison, compare_frames
@@ -42,7 +43,7 @@ def diff_results(a: Path | str, b: Path | str, signals: list[str] | None, rel: f
     if plot and comparison.status == "fail":
         from cosim.validate.figures import baseline_figure
 
-        baseline_figure(fb, comparison).savefig(plot, dpi=110)
+        save_figure(baseline_figure(fb, comparison), plot, dpi=110)
     one_sided = [s for s in chosen if s not in fa.columns or s not in fb.columns]
     text = [] if signals else [c for c in fa.columns if c != "time" and _text_on_both(c, fa, fb)]
     return comparison, _table(comparison, one_sided, text, fa)

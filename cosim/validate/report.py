@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from cosim.documents.outputs import open_new, write_text
 from cosim.validate.criteria import Criterion, Outcome
 from cosim.validate.figures import baseline_figure, criteria_figure, png
 
@@ -71,7 +72,8 @@ def write_junit(path: Path, suite_name: str, verdicts: list[Verdict], elapsed: f
             ET.SubElement(case, "error", message=v.message, type="RunError").text = (
                 f"run {v.run} (inputs {v.digest}) did not complete: {v.message}")
     ET.indent(root)
-    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+    with open_new(path, "wb") as stream:
+        ET.ElementTree(root).write(stream, encoding="utf-8", xml_declaration=True)
 
 
 def _cell(v: Verdict) -> str:
@@ -174,4 +176,4 @@ def write_html(path: Path, markdown: str, suite_name: str, criteria: tuple[Crite
             parts.append(f"<img alt='{html.escape(run)} against its baseline' src='data:image/png;base64,"
                          f"{png(baseline_figure(frame, comparison))}'>")
     parts.append("</body></html>")
-    path.write_text("\n".join(parts), encoding="utf-8")
+    write_text(path, "\n".join(parts))

@@ -43,3 +43,33 @@ def test_only_cosims_plant_paths_are_rewritten():
             'fmu: ../vendor/build/Other.fmu\n# cosim run scenarios/x.yaml; my_scenarios/y.yaml\n')
     assert rewritten(text, "ex") == ('fmu: "builtin:VehicleLongitudinal-fmi3"\nfmu: "builtin:BicycleLateral"\n'
                                      'fmu: ../vendor/build/Other.fmu\n# cosim run ex/x.yaml; my_scenarios/y.yaml\n')
+
+
+@pytest.mark.parametrize("force", [False, True])
+@pytest.mark.parametrize("kind", ["dangling", "file", "folder"])
+def test_nothing_is_written_outside_dir_through_a_link_in_it(tmp_path, capsys, kind, force):
+    """A link in DIR at an example's name (dangling, to a file or to a folder outside) is refused
+    before any file is written, with or without --force; its target stays as it was (issue 25 item 9)."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "victim.yaml").write_text("precious")
+    (outside / "folder").mkdir()
+    target = {"dangling": outside / "absent.yaml", "file": outside / "victim.yaml", "folder": outside / "folder"}[kind]
+    folder = tmp_path / "ex"
+    folder.mkdir()
+    link = folder / "demo_pi_speed.yaml"
+    link.symlink_to(target)
+    assert main(["examples", str(folder), *(["--force"] if force else [])]) == 1
+    err = capsys.readouterr().err
+    assert f"cosim examples: error: cannot write {link}: it is a symbolic link (to {target})" in err
+    assert err.count("\n") == 1
+    assert sorted(p.name for p in outside.iterdir()) == ["folder", "victim.yaml"]
+    assert (outside / "victim.yaml").read_text() == "precious" and list((outside / "folder").iterdir()) == []
+    assert [p.name for p in folder.iterdir()] == ["demo_pi_speed.yaml"]  # nothing written before the refusal
+
+
+def test_dir_itself_may_be_a_link(tmp_path):
+    (tmp_path / "real").mkdir()
+    (tmp_path / "ex").symlink_to(tmp_path / "real")
+    written = write_examples(tmp_path / "ex")
+    assert (tmp_path / "real" / "demo_pi_speed.yaml").is_file() and len(written) > 10
