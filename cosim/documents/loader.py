@@ -15,7 +15,9 @@ reads at most ``MAX_BYTES + 1`` bytes of a regular file (``/dev/zero`` is refuse
 
 from __future__ import annotations
 
+import math
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -101,6 +103,37 @@ _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _con
 _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 
 
+# * a number no double can hold (a 401-digit integer, 1e400) is refused at its line, never turned
+#   into inf or carried on as a Python int that every later float() would choke on; .inf is inf.
+_DOUBLE_DIGITS = 309  # a decimal integer of more digits is beyond the largest double (1.8e308)
+
+
+def _too_large(loader: _LineLoader, node: yaml.ScalarNode, what: str) -> None:
+    raise ConfigError([Problem(getattr(loader, "source", ""), node.start_mark.line + 1, "",
+                               f"{what} is too large for a number (a double holds at most about 1.8e308)")])
+
+
+def _construct_int(loader: _LineLoader, node: yaml.ScalarNode) -> int:
+    digits = node.value.replace("_", "").lstrip("+-")
+    if digits.isdigit() and len(digits.lstrip("0")) > _DOUBLE_DIGITS:  # before int(): Python caps its digits
+        _too_large(loader, node, f"the integer {node.value[:6]}... ({len(digits)} digits)")
+    value = loader.construct_yaml_int(node)
+    if abs(value) > sys.float_info.max:
+        _too_large(loader, node, f"the integer {node.value[:8]}... ({len(node.value)} characters)")
+    return value
+
+
+def _construct_float(loader: _LineLoader, node: yaml.ScalarNode) -> float:
+    value = loader.construct_yaml_float(node)
+    if math.isinf(value) and not node.value.lstrip("+-").lower() == ".inf":
+        _too_large(loader, node, f"{node.value[:20]}{'...' if len(node.value) > 20 else ''}")
+    return value
+
+
+_LineLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)
+_LineLoader.add_constructor("tag:yaml.org,2002:float", _construct_float)
+
+
 def _check_bounds(root: yaml.Node, source: str) -> None:
     """Refuse a node graph that expands beyond MAX_NODES, nests deeper than MAX_DEPTH or refers to
     itself (iterative: a deep document cannot exhaust the Python stack here)."""
@@ -152,6 +185,7 @@ def parse_yaml(text: str, source: str) -> Any:
         raise ConfigError([Problem(source, None, "", f"the document has {len(text):,} characters, more than the "
                                                      f"{MAX_BYTES:,} cosim reads")])
     loader = _LineLoader(text)
+    loader.source = source  # for the problems the constructors raise
     try:
         node = loader.get_single_node()
         if node is None:
@@ -213,7 +247,8 @@ def parse_set_value(raw: str, what: str = "--set") -> Any:
     try:
         value = parse_yaml(raw, what)
     except ConfigError as exc:
-        raise ValueError(f"{what}: cannot read the value {raw!r}: {exc.problems[0].message}") from None
+        shown = raw if len(raw) <= 40 else f"{raw[:20]}... ({len(raw)} characters)"
+        raise ValueError(f"{what}: cannot read the value {shown!r}: {exc.problems[0].message}") from None
     if isinstance(value, dict):
         raise ValueError(f"{what}: the value must be a scalar or a list, not a mapping")
     return _plain(value)

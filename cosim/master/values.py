@@ -16,6 +16,7 @@ The C types of the FMI API and the rules for setting a variable before a run are
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -53,6 +54,7 @@ FMI_TYPES: dict[str, FMIType] = {t.name: t for t in (
 )}
 
 _FMI2_NAMES = {"Real": "Float64", "Integer": "Int32"}
+FLOAT32_MAX = 3.4028234663852886e38  # the largest finite float32
 
 
 def fmi_type_name(md_type: str, fmi_version: int) -> str:
@@ -70,17 +72,23 @@ def value_problem(fmi_type: str, value: Any, fmi_version: int = 3) -> str | None
     t = FMI_TYPES[fmi_type]
     if t.kind == "Real":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return f"expected a number, got {value!r}"
+            return f"expected a number, got {shown(value)}"
+        try:
+            number = float(value)
+        except OverflowError:
+            return f"{shown(value)} is too large for {fmi_type} (at most about 1.8e308)"
+        if fmi_type == "Float32" and math.isfinite(number) and abs(number) > FLOAT32_MAX:
+            return f"{shown(value)} is out of the range of Float32 (about -3.4e38 .. 3.4e38)"
         return None
     if t.kind in ("Integer", "Enumeration"):
         if isinstance(value, bool) or not isinstance(value, int):
             if isinstance(value, float) and value.is_integer():
                 value = int(value)
             else:
-                return f"expected an integer, got {value!r}"
+                return f"expected an integer, got {shown(value)}"
         low, high = enumeration_range(fmi_version) if t.kind == "Enumeration" else (t.low, t.high)
         if not low <= value <= high:
-            return f"{value} is out of the range of {fmi_type} ({low} .. {high})"
+            return f"{shown(value)} is out of the range of {fmi_type} ({low} .. {high})"
         return None
     if t.kind == "Boolean":
         return None if isinstance(value, bool) else f"expected true or false, got {value!r}"
@@ -97,6 +105,18 @@ def value_problem(fmi_type: str, value: Any, fmi_version: int = 3) -> str | None
                 pass
         return f"expected bytes or a string of hexadecimal byte values ('0a1b'), got {value!r}"
     return f"{fmi_type} variables cannot be given a value"
+
+
+def shown(value: Any) -> str:
+    """``value`` for a message; an integer of more than 20 digits by its first digits and its
+    length (a 401-digit number is not printed whole)."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        if value.bit_length() > 13000:  # str() of it would fail (Python's limit on int digits)
+            return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+        digits = str(abs(value))
+        if len(digits) > 20:
+            return f"{'-' if value < 0 else ''}{digits[:6]}... ({len(digits)} digits)"
+    return repr(value)
 
 
 def exact_value(fmi_type: str, value: Any) -> Any:

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -185,8 +186,9 @@ def _read_parameter_set(element, reader: ElementReader, owner_path: str, prefix:
     values = []
     for parameter in parameters if parameters is not None else []:
         value = _read_parameter(parameter, reader, prefix, where, path)
-        if value is not None:
-            values.append(_mapped(value, mapping, reader))
+        mapped = _mapped(value, mapping, reader) if value is not None else None
+        if mapped is not None:
+            values.append(mapped)
     return values
 
 
@@ -223,21 +225,43 @@ def _read_parameter(element, reader: ElementReader, prefix: str, where: str, set
         return None
     try:
         if vtype == "Real":
-            value: Any = xs_float(raw, infinite=True)
+            value: Any = _real(raw)
         elif vtype == "Integer":
-            value = int(raw.strip())
+            value = _integer(raw)
         elif vtype == "Boolean":
             value = xs_bool(raw)
         else:
             value = raw  # String; an Enumeration's item name
     except ValueError as exc:
-        reader.problem(value_element, path, f"parameter '{name}': invalid ssv:{vtype} value {raw!r}: {exc}", where)
+        reader.problem(value_element, path, f"parameter '{name}': invalid ssv:{vtype} value {_shown(raw)}: {exc}",
+                       where)
         return None
     return Value(name, vtype, value, value_element.get("unit"), value_element.sourceline, where, path, raw)
 
 
-def _mapped(value: Value, mapping: dict, reader: ElementReader) -> Value:
-    """The value after its mapping entry (renamed, transformed), or as it is."""
+def _real(raw: str) -> float:
+    """An ``ssv:Real`` value: an xs:double, ``INF`` / ``-INF`` for an infinite one; a literal too
+    large for a double (``1e400``, 401 digits) is refused, not read as an infinity."""
+    value = xs_float(raw, infinite=True)
+    if math.isinf(value) and raw.strip().lstrip("+-") != "INF":
+        raise ValueError("too large for a double (at most about 1.8e308; INF is the infinite value)")
+    return value
+
+
+def _integer(raw: str) -> int:
+    """An ``ssv:Integer`` value (its range is the FMU variable's type's, checked when it is bound)."""
+    digits = raw.strip().lstrip("+-")
+    if len(digits) > 40:  # beyond every integer type (and Python's int() caps its digits)
+        raise ValueError(f"{len(digits)} digits are more than any integer type holds")
+    return int(raw.strip())
+
+
+def _shown(raw: str) -> str:
+    return repr(raw) if len(raw) <= 40 else repr(f"{raw[:20]}... ({len(raw)} characters)")
+
+
+def _mapped(value: Value, mapping: dict, reader: ElementReader) -> Value | None:
+    """The value after its mapping entry (renamed, transformed), or as it is; None after a problem."""
     if value.name not in mapping:
         return value
     target, transform = mapping[value.name]
@@ -249,6 +273,11 @@ def _mapped(value: Value, mapping: dict, reader: ElementReader) -> Value:
         result.value = table.get(value.value, value.value)
     elif value.type == "Real":
         result.value = transform.factor * value.value + transform.offset
+        if math.isinf(result.value) and not math.isinf(value.value):
+            reader.problems.append(Problem(value.where, value.line, value.path, f"parameter '{value.name}': the "
+                                                                                f"linear transformation of "
+                                                                                f"{value.value!r} overflows a double"))
+            return None
     else:
         reader.problems.append(Problem(value.where, value.line, value.path, f"a linear transformation of "
                                                                             f"parameter '{value.name}' needs a Real value"))
@@ -292,6 +321,11 @@ def bind_to_component(value: Value, component: Component, reader: ElementReader,
                                                                           f"conversion"))
             return
         result = scale[0] * result + scale[1]
+        if math.isinf(result) and not math.isinf(value.value):
+            reader.problems.append(Problem(where, value.line, value.path, f"parameter '{name}': {value.value!r} "
+                                                                          f"[{value.unit}] overflows a double in "
+                                                                          f"[{variable.unit}]"))
+            return
     component.parameters[name] = result
 
 

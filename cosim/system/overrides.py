@@ -22,8 +22,9 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     key, eq, raw = text.partition("=")
     participant, dot, parameter = key.strip().partition(".")
     if not eq or not dot or not participant or not parameter:
-        raise ValueError(f"--set '{text}': expected participant.parameter=value")
-    return participant, parameter, parse_set_value(raw, f"--set '{text}'")
+        shown = text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
+        raise ValueError(f"'{shown}': expected participant.parameter=value")
+    return participant, parameter, parse_set_value(raw, f"{participant}.{parameter}")
 
 
 def _override_source(spec: ParticipantSpec, values: Mapping[str, Any], problems: list[Problem],

@@ -47,7 +47,8 @@ def test_the_issues_nan_bound_by_set_fails_the_run_naming_set_and_the_range(tmp_
     ("ctrl.u_min=.inf", "--set ctrl.u_min: parameter 'u_min' must be a number in [-inf, inf), got inf"),
     ("ctrl.sample_period=0", "--set ctrl.sample_period: parameter 'sample_period' must be a finite number > 0, "
                              "got 0.0"),
-    (f"ctrl.kp={HUGE}", "--set ctrl.kp: parameter 'kp' = 100000... (401 digits) is too large for a number"),
+    (f"ctrl.kp={HUGE}", "--set: ctrl.kp: cannot read the value '10000000000000000000... (401 characters)': the "
+                        "integer 100000... (401 digits) is too large for a number"),  # refused as it is read
     # two parameters that contradict each other: blamed on the one --set gave
     ("ctrl.u_max=-5", "--set ctrl.u_max: u_min (-4.0) must be below u_max (-5.0)"),
 ])
@@ -69,24 +70,24 @@ def test_a_run_files_value_is_refused_at_its_line(built_fmus, tmp_path, capsys):
             controller: pi_speed
             parameters:
               kp: .nan
-              u_max: {HUGE}
+              u_max: .nan
         connections:
           - {{from: plant.v, to: ctrl.v}}
           - {{from: ctrl.u, to: plant.u}}
         """))
     err = problems_of(capsys, "check", "--static", str(path))
     assert f"{path}:7 participants.ctrl.parameters.kp: parameter 'kp' must be a finite number >= 0, got nan" in err
-    assert (f"{path}:8 participants.ctrl.parameters.u_max: parameter 'u_max' = 100000... (401 digits) is too "
-            f"large") in err
+    assert (f"{path}:8 participants.ctrl.parameters.u_max: parameter 'u_max' must be a number in (-inf, inf], "
+            f"got nan") in err
 
 
 @pytest.mark.parametrize("scenario, setting, message", [
     ("paper1_adaptive.yaml", "mpc.Ks=.nan", "--set mpc.Ks: parameter 'Ks' must be a number in [0, 1], got nan"),
     ("paper1_adaptive.yaml", "mpc.W=[0.25, 0.25, .nan, 0.25]",
      "--set mpc.W: parameter 'W[2]' must be a number in [0, 1], got nan"),
-    ("paper1_adaptive.yaml", f"mpc.input_delay_steps={HUGE}",
+    ("paper1_adaptive.yaml", f"mpc.input_delay_steps=1{'0' * 30}",
      "--set mpc.input_delay_steps: parameter 'input_delay_steps' must be an integer in [0, 1000], got 100000... "
-     "(401 digits)"),
+     "(31 digits)"),
     ("paper1_adaptive.yaml", "mpc.u_max=-1",  # u_initial = 0 then lies outside [u_min, u_max]
      "--set mpc.u_max: u_initial (0.0) must lie in [u_min, u_max] = [-4.0, -1.0]"),
     ("paper2_lane_change_car.yaml", "mpc.w_ddelta=.inf",
@@ -110,8 +111,8 @@ def test_every_bad_value_of_a_controller_is_listed_at_once(capsys):
 
 def test_a_suite_matrix_value_outside_the_range_is_an_error_before_any_run(built_fmus, tmp_path, capsys):
     base_run(tmp_path, built_fmus["VehicleLongitudinal"], stop=1.0)
-    suite = suite_file(tmp_path, f"""\
-        bound: {{parameter: ctrl.u_max, values: [3.0, .nan, {HUGE}]}}
+    suite = suite_file(tmp_path, """\
+        gain: {parameter: ctrl.kp, values: [0.8, .nan, -.inf]}
         """, """\
         - {name: bounded, expr: "max(abs(ctrl.u)) <= 3.0"}
         """)
@@ -120,8 +121,8 @@ def test_a_suite_matrix_value_outside_the_range_is_an_error_before_any_run(built
                                          else [])
         err = problems_of(capsys, *args)
         assert "2 problems found" in err, err
-        assert "set: ctrl.u_max: parameter 'u_max' must be a number in (-inf, inf], got nan" in err
-        assert "set: ctrl.u_max: parameter 'u_max' = 100000... (401 digits) is too large" in err
+        assert "set: ctrl.kp: parameter 'kp' must be a finite number >= 0, got nan" in err
+        assert "set: ctrl.kp: parameter 'kp' must be a finite number >= 0, got -inf" in err
 
 
 def test_export_ssp_refuses_a_bad_controller_parameter(tmp_path, capsys):
