@@ -243,10 +243,10 @@ class LinkedOutputError(ResultsWriteError):
     (dangling or not): cosim never writes through one. Attributes: ``path`` and ``target`` (where
     the link points)."""
 
-    def __init__(self, path, target: str):
+    def __init__(self, path, target: str, advice: str = "cosim writes nothing through a link inside an output "
+                                                        "folder: remove the link or choose another folder"):
         self.target = target
-        super().__init__(path, OSError(0, f"it is a symbolic link (to {target}); cosim writes nothing through a "
-                                          f"link inside an output folder: remove the link or choose another folder"))
+        super().__init__(path, OSError(0, f"it is a symbolic link (to {target}); {advice}"))
 
 
 class ClusterError(CosimError):

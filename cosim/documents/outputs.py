@@ -160,12 +160,13 @@ def temporary_name(path: Path | str) -> Path:
 
 
 @contextlib.contextmanager
-def replacing(path: Path | str, mode: str = "w", newline: str | None = None) -> Iterator[IO]:
-    """Write ``path`` whole or not at all: the stream goes to ``NAME.tmp`` (:func:`open_new`),
-    which is renamed over ``path`` when the block ends without error, and removed when it fails.
-    A link at ``path`` or at ``NAME.tmp`` is refused; OSError becomes ResultsWriteError."""
+def replacing(path: Path | str, mode: str = "w", newline: str | None = None,
+              temporary: Path | str | None = None) -> Iterator[IO]:
+    """Write ``path`` whole or not at all: the stream goes to ``temporary`` (default ``NAME.tmp``,
+    opened by :func:`open_new`), which is renamed over ``path`` when the block ends without error,
+    and removed when it fails. A link at either name is refused; OSError becomes ResultsWriteError."""
     path = refuse_link(path)
-    tmp = temporary_name(path)
+    tmp = Path(temporary) if temporary is not None else temporary_name(path)
     stream = open_new(tmp, mode, newline=newline)
     try:
         with stream:
@@ -192,11 +193,39 @@ def replace_text(path: Path | str, text: str) -> Path:
     return Path(path)
 
 
-def replace_bytes(path: Path | str, data: bytes) -> Path:
+def replace_bytes(path: Path | str, data: bytes, temporary: Path | str | None = None) -> Path:
     """Write ``data`` to ``path`` through :func:`replacing`."""
-    with replacing(path, "wb") as stream:
+    with replacing(path, "wb", temporary=temporary) as stream:
         stream.write(data)
     return Path(path)
+
+
+def check_output_file(path: Path | str, temporary: Path | str | None = None) -> Path:
+    """The file a command was asked to write (``x.fmu``, ``x.ssp``), checked before anything is
+    built, creating nothing: it is not a folder, a link or another kind of file, nor is
+    ``temporary`` (the name it is written under first), and its parent is a writable folder or can
+    be made (no file on the way). ResultsWriteError (LinkedOutputError) naming what is wrong."""
+    path = Path(path)
+    _check_file_name(path, "give the name of the file to write")
+    if temporary is not None:
+        _check_file_name(Path(temporary), f"cosim writes {path.name} there first, then renames it: remove it")
+    folder = path.parent
+    while not folder.exists() and not folder.is_symlink() and folder != folder.parent:
+        folder = folder.parent  # the first existing folder on the way: the rest is made when writing
+    if not folder.is_dir():
+        raise ResultsWriteError(folder, NotADirectoryError(0, f"it is not a folder, so {path} cannot be written"))
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ResultsWriteError(path, PermissionError(0, f"the folder {folder} is not writable"))
+    return path
+
+
+def _check_file_name(path: Path, advice: str) -> None:
+    if path.is_symlink():
+        raise LinkedOutputError(path, _link_target(path), f"cosim does not write through it: {advice}")
+    if path.is_dir():
+        raise ResultsWriteError(path, IsADirectoryError(0, f"it is a folder, not a file; {advice}"))
+    if path.exists() and not path.is_file():
+        raise ResultsWriteError(path, OSError(0, _NOT_REGULAR))
 
 
 def save_figure(fig, path: Path | str, dpi: int = 110) -> Path:

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from cosim.documents.outputs import check_output_file, output_folder, replace_bytes, temporary_name
 from cosim.errors import CosimError
 
 SLAVE_MODULE = "cosim_controller_{name}"  # one module name per controller: pythonfmu imports the
@@ -192,6 +193,7 @@ def build_controller_fmu(name: str, out: Path | str, parameters: Mapping[str, An
     out = Path(out)
     if out.suffix != ".fmu":
         raise ControllerFMUError(f"output file must end in .fmu, got {out}")
+    check_output_file(out, temporary_name(out))  # a folder or a link there: refused before anything is built
     template = Path(__file__).with_name("pythonfmu_slaves") / "controller_slave.py"
     model = interface.model_name
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", model):
@@ -205,9 +207,10 @@ def build_controller_fmu(name: str, out: Path | str, parameters: Mapping[str, An
                           encoding="utf-8")
         config = tmp_dir / "controller.json"
         config.write_text(json.dumps(interface.to_json(), indent=1), encoding="utf-8")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        _pythonfmu_build(FmuBuilder, script, out, [config])
-    finish_pythonfmu(out, sampled=True)
+        built = _pythonfmu_build(FmuBuilder, script, tmp_dir / "fmu" / out.name, [config])
+        finish_pythonfmu(built, sampled=True)
+        output_folder(out.parent)  # made only now: a failed build leaves nothing behind
+        replace_bytes(out, built.read_bytes())
     return out
 
 

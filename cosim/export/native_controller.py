@@ -31,6 +31,7 @@ from typing import Any
 
 import yaml
 
+from cosim.documents.outputs import check_output_file, output_folder, replace_bytes, temporary_name
 from cosim.errors import CosimError
 
 NATIVE = {"longitudinal_mpc": "LongitudinalMPC", "lateral_mpc": "LateralMPC"}
@@ -230,6 +231,7 @@ def build_native_controller(name: str, out: Path | str, parameters: Mapping[str,
         raise ControllerFMUError(f"output file must end in .fmu, got {out}")
     if fmi_version not in (2, 3):
         raise ControllerFMUError(f"fmi_version must be 2 or 3, got {fmi_version}")
+    check_output_file(out, temporary_name(out))  # a folder or a link there: refused before anything is built
     with tempfile.TemporaryDirectory(prefix="cosim-native-") as tmp:
         model = write_model(name, parameters or {}, Path(tmp) / "model")
         # One build folder per generated model (its files are deterministic): exporting the same
@@ -241,6 +243,6 @@ def build_native_controller(name: str, out: Path | str, parameters: Mapping[str,
         build_dir = default_build_dir() / "native" / f"{name}-{digest.hexdigest()[:16]}"
         results = build_model(model, build_dir, platforms=platforms)
         built = next(r.path for r in results if r.fmi_version == fmi_version)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(built, out)
+        output_folder(out.parent)  # made only now: a failed build leaves nothing behind
+        replace_bytes(out, built.read_bytes())
     return out

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.documents.outputs import check_output_file, output_folder, replacing
 from cosim.documents.xsd import xs_double
 from cosim.errors import CosimError
 from cosim.ssp.units import KNOWN
@@ -216,16 +217,17 @@ def export_ssp(run_file: Path | str, out: Path | str,
     out = Path(out)
     if out.suffix != ".ssp":
         raise SSPExportError(f"the output file must end in .ssp, got {out}")
+    partial = out.with_name(out.name + ".part")
+    check_output_file(out, partial)  # a folder or a link at either name: refused before anything is built
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-export-") as tmp:
         root = Path(tmp)
         report = _write_tree(system, root, out, flat, native_controllers, platforms)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_name(out.name + ".part")
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+        output_folder(out.parent)  # made only now: a failed export leaves nothing behind
+        with replacing(out, "wb", temporary=partial) as stream, \
+                zipfile.ZipFile(stream, "w", zipfile.ZIP_DEFLATED) as archive:
             archive.write(root / "SystemStructure.ssd", "SystemStructure.ssd")
             for path in sorted((root / "resources").iterdir()):
                 archive.write(path, f"resources/{path.name}")
-        partial.replace(out)
     return report
 
 
