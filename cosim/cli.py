@@ -363,12 +363,17 @@ def _png_file(text: str) -> str:
 
 
 def _count(text: str) -> int:
+    """A count of processes or threads (--workers, --jobs): a whole number from 0 to MAX_WORKERS."""
+    from cosim.validate.execute import MAX_WORKERS
+
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0 (0: run in this process), got {value}")
+    if value > MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_WORKERS}, got {value}")
     return value
 
 
@@ -424,7 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--platforms", default="native", metavar="native|all|LIST",
                    help="native (default: this machine), all (x86_64-linux, aarch64-linux, x86_64-windows, "
                         "x86_64-darwin, aarch64-darwin) or a comma-separated list of those")
-    p.add_argument("--jobs", type=_at_least_one, default=2, help="parallel compiler jobs (default 2)")
+    p.add_argument("--jobs", type=_at_least_one, default=2, help="parallel compiler jobs (default 2, at most 1024)")
     p.add_argument("--prebuilt", action="store_true",
                    help="build every plant and the stepping loop for every platform (or --platforms) into "
                         "fmus/prebuilt/, which a wheel built afterwards ships (users need no compiler)")
@@ -546,7 +551,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", required=True, help="output folder")
     p.add_argument("--workers", type=_count, default=2,
                    help="local worker processes (default 2; 0 = run in this process, no crash isolation); "
-                        "with --dask local: the LocalCluster's workers")
+                        "with --dask local: the LocalCluster's workers. Never more than the suite's runs nor 4 "
+                        "per CPU; at most 1024")
     p.add_argument("--dask", metavar="ADDRESS",
                    help="run on a Dask cluster: a scheduler address (tcp://host:8786) or 'local' for a LocalCluster")
     p.add_argument("--resume", action="store_true",

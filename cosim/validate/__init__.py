@@ -32,6 +32,7 @@ from cosim.validate.execute import (
     DaskCluster,
     LocalWorkers,
     RunOutcome,
+    pool_size,
     run_dask,
     run_in_process,
     run_local,
@@ -114,9 +115,13 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
     the suite's (``cosim validate --timeout``); ``overrides``: parameters set in every run
     (``cosim validate --set``); ``save_baseline``: a folder to store each run's results in as a
     baseline; ``baseline``: such a folder to compare each run against (:mod:`.baseline`; a
-    folder that holds no baseline is a BaselineError before any run)."""
+    folder that holds no baseline is a BaselineError before any run). ``workers``: local processes
+    (or the LocalCluster's workers of ``dask="local"``), never more than the runs nor
+    :data:`~cosim.validate.execute.WORKERS_PER_CPU` per CPU (:func:`~cosim.validate.execute.pool_size`;
+    ValueError outside ``[0, MAX_WORKERS]``)."""
     started = time.perf_counter()
     suite = load_suite(path, overrides, progress=progress)  # a large matrix shows its expansion
+    workers = pool_size(workers, len(suite.runs))
     if baseline is not None and save_baseline is not None and Path(baseline).resolve() == Path(save_baseline).resolve():
         raise BaselineError(f"--baseline and --save-baseline name the same folder {baseline}: each run would be "
                             "compared with itself; save the new baseline elsewhere")

@@ -14,6 +14,11 @@ restarted by its nanny and the scheduler marks the task as failed (``KilledWorke
 LocalCluster created by ``--dask local`` is configured with ``allowed-failures: 0`` so that a
 crashing run is not retried on other workers.
 
+Pool size. A suite never starts more workers than it has runs, nor more than
+:data:`WORKERS_PER_CPU` per CPU this process may use (:func:`pool_size`); a request above
+:data:`MAX_WORKERS` is refused (``cosim validate --workers``: a usage error). The same holds for
+the workers of ``--dask local``.
+
 Workers keep loaded FMUs between runs (:mod:`cosim.participants.fmu_pool`): a run of an FMU already loaded
 in that worker resets the instance instead of unpacking and instantiating it again
 (``COSIM_FMU_REUSE=0`` in the workers' environment turns that off).
@@ -150,6 +155,31 @@ def _label_hash(label: str) -> str:
 
 
 # -- local worker processes ------------------------------------------------------------------
+
+MAX_WORKERS = 1024  # a request for more worker processes is refused
+WORKERS_PER_CPU = 4  # the pool never exceeds this many processes per CPU
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity where the platform tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def pool_size(requested: int, runs: int) -> int:
+    """How many worker processes a suite of ``runs`` runs starts when ``requested`` are asked
+    for: never more than the runs, nor :data:`WORKERS_PER_CPU` per usable CPU (a warning says so
+    when that cap cuts the request); 0 stays 0 (the runs go in this process). ValueError for a
+    request that is not a whole number in ``[0, MAX_WORKERS]``."""
+    if isinstance(requested, bool) or not isinstance(requested, int) or not 0 <= requested <= MAX_WORKERS:
+        raise ValueError(f"workers must be a whole number from 0 to {MAX_WORKERS}, got {requested!r}")
+    cap = WORKERS_PER_CPU * usable_cpus()
+    if min(requested, runs) > cap:
+        logging.getLogger(__name__).warning("%d workers asked for; starting %d (at most %d per CPU, %d CPUs)",
+                                            requested, cap, WORKERS_PER_CPU, usable_cpus())
+    return min(requested, max(runs, 1), cap)
 
 MAILBOX_ENV = "COSIM_WORKER_MAILBOX"
 

@@ -270,3 +270,68 @@ def test_a_large_suite_shows_progress_while_it_is_expanded_and_checked(built_fmu
         assert "t: checking the runs: " in validated.stderr and "t: expanding the matrix: " in validated.stderr
         quiet = run("validate", str(bad), "--out", str(tmp_path / "out"), "--workers", workers, "-q", env=env)
         assert quiet.returncode == 1 and quiet.stderr.startswith("cosim validate: error: 400 problems found:")
+
+
+def _most_descendants(process) -> int:
+    """The largest number of processes below ``process`` seen until it ends (sampled every 50 ms)."""
+    import time
+
+    from cosim_process import descendants
+
+    most = 0
+    while process.poll() is None:
+        most = max(most, len(descendants(process.pid)))
+        time.sleep(0.05)
+    return most
+
+
+@pytest.mark.parametrize("engine", ["local", "dask"])
+def test_the_pool_never_exceeds_the_runs(built_fmus, tmp_path, engine):
+    """``--workers 1000`` on a 2-run suite started 1000 interpreters (and a LocalCluster of 1000)."""
+    from cosim_process import start
+
+    if engine == "dask":
+        require_module("distributed")
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    path = suite_file(tmp_path, "mass: {parameter: plant.m, values: [1200, 1800]}\n", CRITERIA)
+    extra = ["--dask", "local"] if engine == "dask" else []
+    process = start("validate", str(path), "--out", str(tmp_path / "out"), "--workers", "1000", "-q", *extra)
+    most = _most_descendants(process)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 0, err
+    assert most <= 4, f"{most} processes below the suite for 2 runs"  # 2 workers, a resource tracker, slack 1
+
+
+@pytest.mark.parametrize("option, value, message", [
+    ("--workers", "99999999999999999999", "argument --workers: must be at most 1024, got 99999999999999999999"),
+    ("--workers", "1025", "argument --workers: must be at most 1024"),
+    ("--workers", "-3", "argument --workers: must be >= 0"),
+    ("--workers", "2.5", "argument --workers: expected a whole number >= 0, got '2.5'"),
+])
+def test_absurd_worker_counts_are_usage_errors(tmp_path, option, value, message):
+    from cosim_process import run
+
+    for extra in ([], ["--dask", "local"]):
+        done = run("validate", "x.yaml", "--out", str(tmp_path), option, value, *extra)
+        assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr, done.stderr
+    jobs = run("build-fmus", "--jobs", "99999999999999999999")  # the other count option
+    assert jobs.returncode == 2 and "argument --jobs: must be at most 1024" in jobs.stderr
+
+
+def test_the_pool_size_rule_and_its_help(built_fmus, tmp_path, capsys):
+    from cosim.validate.execute import MAX_WORKERS, WORKERS_PER_CPU, pool_size, usable_cpus
+
+    cap = WORKERS_PER_CPU * usable_cpus()
+    assert pool_size(1000, 2) == 2 and pool_size(0, 50) == 0 and pool_size(3, 100) == min(3, cap)
+    assert pool_size(MAX_WORKERS, 10**5) == cap  # a warning says so
+    for bad in (-1, MAX_WORKERS + 1, 10**20, True, 2.0):
+        with pytest.raises(ValueError, match=f"workers must be a whole number from 0 to {MAX_WORKERS}"):
+            pool_size(bad, 10)
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    with pytest.raises(ValueError, match="workers must be a whole number"):  # the Python API
+        run_suite(suite_file(tmp_path, MATRIX, CRITERIA), tmp_path / "out", workers=10**20)
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(SystemExit):
+        main(["validate", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert f"Never more than the suite's runs nor {WORKERS_PER_CPU} per CPU; at most {MAX_WORKERS}" in help_text
