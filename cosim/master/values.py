@@ -93,7 +93,13 @@ def value_problem(fmi_type: str, value: Any, fmi_version: int = 3) -> str | None
     if t.kind == "Boolean":
         return None if isinstance(value, bool) else f"expected true or false, got {value!r}"
     if t.kind == "String":
-        return None if isinstance(value, str) else f"expected a string, got {value!r}"
+        if not isinstance(value, str):
+            return f"expected a string, got {shown(value)}"
+        if "\0" in value:  # FMI passes a String as a C string: the FMU would see it cut at the NUL
+            cut = value[:value.index("\0")]
+            return (f"{shown(value)} holds a NUL character, which a String cannot carry (the FMU would get "
+                    f"only {shown(cut)})")
+        return None
     if t.kind == "Binary":
         if isinstance(value, (bytes, bytearray)):
             return None
@@ -109,7 +115,9 @@ def value_problem(fmi_type: str, value: Any, fmi_version: int = 3) -> str | None
 
 def shown(value: Any) -> str:
     """``value`` for a message; an integer of more than 20 digits by its first digits and its
-    length (a 401-digit number is not printed whole)."""
+    length (a 401-digit number is not printed whole), a long string by its start."""
+    if isinstance(value, str) and len(value) > 60:
+        return f"{value[:40]!r}... ({len(value)} characters)"
     if isinstance(value, int) and not isinstance(value, bool):
         if value.bit_length() > 13000:  # str() of it would fail (Python's limit on int digits)
             return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"

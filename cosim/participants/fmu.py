@@ -42,7 +42,7 @@ from cosim.participants.fmu_logging import (
     fmi2_logger,
     status_name,
 )
-from cosim.participants.fmu_variables import Layout, array_value_problem, array_values
+from cosim.participants.fmu_variables import Layout, array_value_problem, array_values, enumeration_problem
 
 log = logging.getLogger("cosim.participants.fmu")
 
@@ -98,6 +98,10 @@ def start_value_problems(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, 
     for name, value in values.items():
         if name in structural:
             continue
+        base = info.model_variables.get(name.split("[")[0])
+        if base is not None and enumeration_problem(base, info.enumerations, value):
+            problems[name] = enumeration_problem(base, info.enumerations, value)
+            continue
         mv = info.model_variables.get(name)
         if mv is not None and mv.is_array:
             rule = start_value_problem(mv.causality, mv.variability, mv.initial, info.fmi_version)
@@ -107,7 +111,6 @@ def start_value_problems(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, 
             problem = check_start_value(layout.variables[name], value, info.fmi_version)
         else:
             problem = f"no variable named '{name}'"
-        base = info.model_variables.get(name.split("[")[0])
         if not problem and base is not None:
             problem = next(filter(None, map(base.bound_problem, _flat(value))), None)
         if problem:

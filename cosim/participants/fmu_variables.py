@@ -148,6 +148,24 @@ class Layout:
                      for e in element_names(name, self.shapes[name]))
 
 
+def enumeration_problem(mv: ModelVariable, enumerations: Mapping[str, Mapping[str, int]],
+                        value: Any) -> str | None:
+    """Why ``value`` (item names already replaced by their values) is not an item of the
+    enumeration of ``mv`` (``enumerations``: the FMU's, type name -> item name -> value): an
+    unknown name, or a number that is no item's value; None when every value is an item (or
+    ``mv`` is no Enumeration with items)."""
+    items = enumerations.get(mv.declared_type or "", {}) if mv.fmi_type == "Enumeration" else {}
+    if not items:
+        return None
+    for v in flat_values(value):
+        if isinstance(v, bool) or v in items.values():
+            continue
+        if isinstance(v, (str, int)):
+            listed = ", ".join(f"{name} = {number}" for name, number in items.items())
+            return f"'{mv.name}' = {v!r} is not an item of {mv.declared_type} (its items: {listed})"
+    return None
+
+
 def array_value_problem(mv: ModelVariable, shape: tuple[int, ...], value: Any, fmi_version: int) -> str | None:
     """Why ``value`` cannot be the value of the array ``mv`` of ``shape`` (None when it can): a
     list of ``prod(shape)`` values (flat, or nested row-major), or one value for every element."""

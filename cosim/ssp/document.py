@@ -58,6 +58,7 @@ class Component:
     path: str
     interface: str | None = None  # co-simulation | model-exchange (implementation=), None: the default
     key: str = ""  # the hierarchical name inside the SSD (sub.c), for bindings and overrides
+    bound_by: dict = field(default_factory=dict)  # variable -> (the parameter set that bound it, line, name)
 
 
 @dataclass

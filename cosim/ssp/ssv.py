@@ -8,7 +8,8 @@
   it does not name are bound by their own name;
 * on a component, each value must have the FMU variable's type (ssv:Real for Real, ssv:Integer or
   ssv:Enumeration (an item name) for an Enumeration, ...), and one given in another unit than the
-  variable's is converted; the bindings of one element apply in document order, later values win;
+  variable's is converted; the bindings of one element apply in document order, later values win,
+  but one parameter set gives a variable one value (twice, by any spelling, is refused);
 * on a system, a name is a path relative to it: ``element.variable`` (``c.k``, ``inner.c.k``; a
   leading own system name is accepted too, as some tools write it) or a connector of the system
   itself (a top-level input's value). A system's values override those of the elements inside
@@ -17,8 +18,9 @@
 
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +52,7 @@ class Value:
     where: str
     path: str
     raw: str = ""  # the value as written
+    set_id: int = 0  # the parameter set it comes from: one set may give a parameter one value
 
 
 def read_binding(element, reader: ElementReader, owner, root_dir: Path, ssd_dir: Path,
@@ -183,13 +186,17 @@ def _read_parameter_set(element, reader: ElementReader, owner_path: str, prefix:
             continue  # the items are the FMUs'
         else:
             reader.unsupported(child, path, "", where)
-    values = []
+    values, set_id = [], next(_SET_IDS)
     for parameter in parameters if parameters is not None else []:
         value = _read_parameter(parameter, reader, prefix, where, path)
         mapped = _mapped(value, mapping, reader) if value is not None else None
         if mapped is not None:
+            mapped.set_id = set_id
             values.append(mapped)
     return values
+
+
+_SET_IDS = itertools.count(1)
 
 
 _VALUE_TYPES = ("ssv:Real", "ssv:Integer", "ssv:Boolean", "ssv:String", "ssv:Enumeration")
@@ -265,7 +272,7 @@ def _mapped(value: Value, mapping: dict, reader: ElementReader) -> Value | None:
     if value.name not in mapping:
         return value
     target, transform = mapping[value.name]
-    result = Value(target, value.type, value.value, value.unit, value.line, value.where, value.path, value.raw)
+    result = replace(value, name=target)
     if transform is None:
         return result
     if transform.mapping:
@@ -296,6 +303,19 @@ def bind_to_component(value: Value, component: Component, reader: ElementReader,
                                                                       f"of component '{component.name}' has no "
                                                                       f"variable '{name}'{hint}"))
         return
+    # The same variable twice in one set, by any spelling (c.k and sys.c.k in a system's set, two
+    # names a mapping renames to one, two FMI aliases of one value reference): refused, not "last wins".
+    key = (variable.type, info.value_references[name]) if variable is not None and name in info.value_references \
+        else name
+    earlier = component.bound_by.get(key)
+    if earlier is not None and earlier[0] == value.set_id:
+        first = f"as its alias '{earlier[2]}' " if earlier[2] != name else ""
+        reader.problems.append(Problem(where, value.line, value.path, f"parameter '{name}' of component "
+                                                                      f"'{component.name}' is set twice in one "
+                                                                      f"parameter set (first {first}at line "
+                                                                      f"{earlier[1]}): which value is meant?"))
+        return
+    component.bound_by[key] = (value.set_id, value.line, name)
     if variable is not None and value.type not in SSV_TYPES.get(variable.type, (variable.type,)):
         reader.problems.append(Problem(where, value.line, value.path, f"parameter '{name}' has the wrong type: "
                                                                       f"ssv:{value.type} value {value.raw!r} for "
@@ -347,11 +367,11 @@ def _innermost_first(node) -> list:
 def _bind_in_system(value: Value, node, origin, reader: ElementReader, units, imported, top) -> None:
     head, dot, rest = value.name.partition(".")
     if dot and head in node.components:
-        bound = Value(rest, value.type, value.value, value.unit, value.line, value.where, value.path, value.raw)
+        bound = replace(value, name=rest)
         bind_to_component(bound, node.components[head], reader, units, reader.enumerations)
         return
     if dot and head in node.systems:
-        bound = Value(rest, value.type, value.value, value.unit, value.line, value.where, value.path, value.raw)
+        bound = replace(value, name=rest)
         _bind_in_system(bound, node.systems[head], origin, reader, units, imported, top)
         return
     if value.name in node.connectors:
@@ -365,7 +385,7 @@ def _bind_in_system(value: Value, node, origin, reader: ElementReader, units, im
                                                                             f"component variables it drives)"))
         return
     if dot and head == node.name and node is origin:
-        bound = Value(rest, value.type, value.value, value.unit, value.line, value.where, value.path, value.raw)
+        bound = replace(value, name=rest)
         _bind_in_system(bound, node, None, reader, units, imported, top)
         return
     names = [*node.components, *node.systems, *node.connectors]

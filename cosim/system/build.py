@@ -171,9 +171,11 @@ def _record_list(spec: RunSpec, participants: dict[str, Any], out: _Collector) -
     return result
 
 
-def _driven_inputs(spec: RunSpec, source: ParticipantSpec, built: dict[str, Any]) -> dict[str, Any]:
-    """Signal name -> the input Variable that a connection from it drives (built participants)."""
-    driven = {}
+def _driven_inputs(spec: RunSpec, source: ParticipantSpec,
+                   built: dict[str, Any]) -> tuple[dict[str, Any], dict[str, tuple[str, dict[str, int]]]]:
+    """Signal name -> the input Variable that a connection from it drives (built participants), and
+    signal name -> (enumeration type, its items) when that input is an FMU's Enumeration."""
+    driven, items = {}, {}
     names = [p.name for p in spec.participants]
     for cspec in spec.connections:
         try:
@@ -182,8 +184,11 @@ def _driven_inputs(spec: RunSpec, source: ParticipantSpec, built: dict[str, Any]
             continue
         target = built.get(b.participant)
         if a.participant == source.name and target is not None and b.variable in target.inputs:
-            driven.setdefault(a.variable, target.inputs[b.variable])
-    return driven
+            variable = driven.setdefault(a.variable, target.inputs[b.variable])
+            enumerations = getattr(getattr(target, "info", None), "enumerations", {})
+            if variable.fmi_type == "Enumeration" and enumerations.get(variable.declared_type or ""):
+                items.setdefault(a.variable, (variable.declared_type, enumerations[variable.declared_type]))
+    return driven, items
 
 
 def _build_participants(spec: RunSpec, out: _Collector, infos: dict[str, FMUInfo]) -> dict[str, Any]:
@@ -197,7 +202,7 @@ def _build_participants(spec: RunSpec, out: _Collector, infos: dict[str, FMUInfo
             built[pspec.name] = participant
     for pspec in spec.participants:
         if pspec.kind == "source" and pspec.name not in spec.broken:
-            participant = build_source(pspec, out, _driven_inputs(spec, pspec, built))
+            participant = build_source(pspec, out, *_driven_inputs(spec, pspec, built))
             if participant is not None:
                 built[pspec.name] = participant
     return {p.name: built[p.name] for p in spec.participants if p.name in built}

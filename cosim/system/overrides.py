@@ -6,6 +6,7 @@ the named signal by a constant. The values are read as a run file reads them (YA
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping
 from dataclasses import replace
 from typing import Any
@@ -40,7 +41,8 @@ def _override_source(spec: ParticipantSpec, values: Mapping[str, Any], problems:
                                     f"a source signal can be set to a constant value, not {value!r}"))
         else:
             old = signals[name]
-            numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+            numeric = (isinstance(value, (int, float)) and not isinstance(value, bool)
+                       and abs(value) <= sys.float_info.max)  # (a larger int is refused as it is)
             signals[name] = SignalSpec(old.name, old.path, "constant", value=float(value) if numeric and old.type
                                        in (None, "Float64", "Float32") else value, unit=old.unit,
                                        description=old.description, type=old.type)
@@ -77,8 +79,9 @@ def apply_overrides(spec: RunSpec, overrides: Mapping[str, Mapping[str, Any]], s
             problems.append(Problem(source, None, name, f"no participant named '{name}'{hint}"))
     set_by = dict(spec.set_by)
     for p in spec.participants:
+        signals = {s.name: s.path for s in p.signals}  # a source's: the problems of a signal are at its path
         for key in overrides.get(p.name, {}):
-            set_by[f"{p.path}.parameters.{key}"] = f"{source} {p.name}.{key}"
+            set_by[signals.get(key, f"{p.path}.parameters.{key}")] = f"{source} {p.name}.{key}"
     participants = []
     for p in spec.participants:
         if p.name not in overrides:

@@ -7,13 +7,16 @@ controllers by registered name, and sources, whose signals take the type of the 
 
 from __future__ import annotations
 
+import math
+import sys
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 from cosim.description.run import ParticipantSpec, SignalSpec
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import FMUError, did_you_mean
-from cosim.master.values import FMI_TYPES
+from cosim.master.values import FMI_TYPES, shown
 from cosim.participants.fmu import FMUParticipant, start_value_problems
 from cosim.participants.fmu_archive import FMUInfo, read_fmu_info
 from cosim.participants.sources import (
@@ -35,6 +38,8 @@ def _profile(signal: SignalSpec, fmi_type: str, interpolation: str) -> Profile |
 
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"{where}: a {fmi_type} signal needs a number, got {value!r}")
+            if abs(value) > sys.float_info.max or not math.isfinite(value):  # (abs() first: a huge int)
+                raise ValueError(f"{where}: a constant must be a finite number, got {shown(value)}")
             return constant(value)
         return HeldProfile((0.0,), typed_values([value], fmi_type, where))
     if signal.profile == "csv":
@@ -44,9 +49,12 @@ def _profile(signal: SignalSpec, fmi_type: str, interpolation: str) -> Profile |
     return HeldProfile(signal.times, typed_values(signal.values, fmi_type, where))
 
 
-def build_source(spec: ParticipantSpec, out: DocumentReader, driven: Mapping[str, Any]) -> SourceParticipant | None:
+def build_source(spec: ParticipantSpec, out: DocumentReader, driven: Mapping[str, Any],
+                 items: Mapping[str, tuple[str, Mapping[str, int]]] | None = None) -> SourceParticipant | None:
     """``driven``: signal name -> the input :class:`Variable` it drives (its type and variability
-    decide the signal's type and, for CSV, the interpolation: linear only for a continuous Real)."""
+    decide the signal's type and, for CSV, the interpolation: linear only for a continuous Real);
+    ``items``: signal name -> (type, items) of the Enumeration it drives, whose values (or item
+    names) it must hold."""
     profiles, units, descriptions, types = {}, {}, {}, {}
     for signal in spec.signals:
         target = driven.get(signal.name)
@@ -54,17 +62,40 @@ def build_source(spec: ParticipantSpec, out: DocumentReader, driven: Mapping[str
         continuous = target is None or target.variability == "continuous"
         interpolation = signal.interpolation or ("linear" if continuous and FMI_TYPES[fmi_type].kind == "Real"
                                                  else "step")
+        enumeration = (items or {}).get(signal.name) if fmi_type == "Enumeration" else None
         try:
-            profiles[signal.name] = _profile(signal, fmi_type, interpolation)
+            if enumeration is not None:
+                signal = _item_values(signal, enumeration[1])
+            profile = _profile(signal, fmi_type, interpolation)
+            if enumeration is not None:
+                _check_items(profile, signal.name, *enumeration)
         except ValueError as exc:
             out.add(signal.path, str(exc))
             continue
+        profiles[signal.name] = profile
         units[signal.name] = signal.unit
         descriptions[signal.name] = signal.description
         types[signal.name] = fmi_type
     if len(profiles) != len(spec.signals):
         return None
     return SourceParticipant(spec.name, profiles, units, descriptions, types)
+
+
+def _item_values(signal: SignalSpec, items: Mapping[str, int]) -> SignalSpec:
+    """``signal`` with the item names of an enumeration (``Fast``) replaced by their values."""
+    def value(v):
+        return items.get(v, v) if isinstance(v, str) else v
+
+    return replace(signal, values=tuple(value(v) for v in signal.values), value=value(signal.value))
+
+
+def _check_items(profile, name: str, enumeration: str, items: Mapping[str, int]) -> None:
+    """ValueError naming the first value of ``profile`` that is no item of ``enumeration``."""
+    for index, v in enumerate(profile.values):
+        if v not in items.values():
+            listed = ", ".join(f"{item} = {number}" for item, number in items.items())
+            raise ValueError(f"signal '{name}': value {index + 1} = {v!r} is not an item of {enumeration} "
+                             f"(its items: {listed})")
 
 
 def build_fmu(spec: ParticipantSpec, out: DocumentReader, infos: dict[str, FMUInfo]):

@@ -4,6 +4,7 @@ recording (CSV and Parquet), sources, range checks; fmpy is the oracle for the n
 from __future__ import annotations
 
 import json
+import re
 import textwrap
 
 import numpy as np
@@ -203,13 +204,100 @@ def test_typed_start_values_and_set_values_are_checked(zoo_fmus):
     assert "'count0' is Int64; 9223372036854775808 is out of the range of Int64" in text
     assert "'prefix' is String; expected a string, got 5" in text
     assert "'flag0' is Boolean; expected true or false, got 1" in text
-    assert "'mode0' is Enumeration; expected an integer, got 'Warp'" in text
+    assert "'mode0' = 'Warp' is not an item of Mode (its items: Off = 1, Slow = 2, Fast = 3)" in text
     assert "'ucount0' is UInt64; -1 is out of the range of UInt64" in text
     result = run(f"participants:\n  z: {{fmu: '{fmu}', parameters: {{ucount0: 18446744073709551615, "
                         f"mode0: Off, prefix: 'k '}}}}\nrecord: [z.ucount, z.mode, z.label]\n")
     assert result.ok, result.error
     assert result.frame["z.ucount"].tolist()[:2] == [2**64 - 1, 0]
     assert result.frame["z.mode"].tolist()[0] == 1 and result.frame["z.label"].tolist()[0] == "k 0"
+
+
+ITEMS = "is not an item of Mode (its items: Off = 1, Slow = 2, Fast = 3)"
+
+
+@pytest.mark.parametrize("suffix", ["", "-fmi3"])
+def test_an_enumeration_start_value_must_be_one_of_its_items(zoo_fmus, suffix, tmp_path, capsys):
+    """Issue 25 item 5: ``--set z.mode0=99`` for the items 1..3 was used silently."""
+    from cosim.cli import main
+    from cosim.errors import FMUError
+    from cosim.participants.fmu import FMUParticipant
+
+    fmu = zoo_fmus[f"ZooTypes{suffix}"]
+    for value in (99, 0, "Warp"):
+        text = "\n".join(problems(f"participants:\n  z: {{fmu: '{fmu}', parameters: {{mode0: {value}}}}}\n"))
+        assert f"typed.yaml:3 participants.z.parameters.mode0: {fmu.name}: 'mode0' = {value!r} {ITEMS}" in text
+    path = tmp_path / "z.yaml"
+    path.write_text(STEP + f"participants:\n  z: {{fmu: '{fmu}'}}\nrecord: [z.mode]\n")
+    for command in (["check", "--static", str(path)], ["run", str(path), "--out", str(tmp_path / "o"), "-q"]):
+        assert main([*command, "--set", "z.mode0=99"]) == 1
+        assert f"--set z.mode0: {fmu.name}: 'mode0' = 99 {ITEMS}" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "results.csv").exists()
+    with pytest.raises(FMUError, match=re.escape(f"'mode0' = 4 {ITEMS}")):
+        FMUParticipant("z", fmu, {"mode0": 4})
+    for value in ("Fast", 3):  # an item by its name or its value
+        result = run(f"participants:\n  z: {{fmu: '{fmu}', parameters: {{mode0: {value}}}}}\nrecord: [z.mode]\n")
+        assert result.ok and result.frame["z.mode"].tolist()[0] == 3
+
+
+@pytest.mark.parametrize("suffix", ["", "-fmi3"])
+def test_a_string_with_a_nul_character_is_refused_before_the_fmu_sees_it(zoo_fmus, suffix, tmp_path, capsys):
+    """Issue 25 item 5: the FMU got the string cut at the NUL while run.json recorded it whole."""
+    from cosim.cli import main
+
+    fmu = zoo_fmus[f"ZooTypes{suffix}"]
+    cut = "holds a NUL character, which a String cannot carry (the FMU would get only 'ab')"
+    text = "\n".join(problems(f'participants:\n  z: {{fmu: "{fmu}", parameters: {{prefix: "ab\\0cd"}}}}\n'))
+    assert f"participants.z.parameters.prefix: {fmu.name}: 'prefix' is String; 'ab\\x00cd' {cut}" in text
+    path = tmp_path / "z.yaml"
+    path.write_text(STEP + f"participants:\n  z: {{fmu: '{fmu}'}}\nrecord: [z.label]\n")
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "-q", "--set", 'z.prefix="ab\\0cd"']) == 1
+    assert f"--set z.prefix: {fmu.name}: 'prefix' is String; 'ab\\x00cd' {cut}" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # refused before the run: no run.json records the string
+    table = tmp_path / "in.csv"
+    table.write_text("time,s\n0,x\n0.5,ab\0cd\n")
+    source = f"""\
+        participants:
+          z: {{fmu: '{fmu}'}}
+          inp:
+            source:
+              s: {{profile: step, type: String, times: [0, 0.5], values: [x, "ab\\0cd"]}}
+              t: {{profile: csv, type: String, file: '{table}', column: s}}
+        connections:
+          - {{from: inp.s, to: z.string_in}}
+        """
+    found = problems(source)
+    assert any("participants.inp.source.s: signal 's': value 2: 'ab\\x00cd' " + cut in p for p in found), found
+    assert any("participants.inp.source.t: " in p and cut in p for p in found), found
+
+
+@pytest.mark.parametrize("suffix", ["", "-fmi3"])
+def test_a_source_driving_an_enumeration_input_holds_only_its_items(zoo_fmus, suffix, tmp_path, capsys):
+    from cosim.cli import main
+
+    fmu = zoo_fmus[f"ZooTypes{suffix}"]
+    table = tmp_path / "in.csv"
+    table.write_text("time,e\n0,1\n0.5,99\n")
+    body = f"""\
+        participants:
+          z: {{fmu: '{fmu}'}}
+          inp:
+            source:
+              e: {{profile: step, times: [0, 0.5], values: [%s]}}
+        connections:
+          - {{from: inp.e, to: z.enum_in}}
+        record: [z.enum_out]
+        """
+    assert any(f"participants.inp.source.e: signal 'e': value 2 = 99 {ITEMS}" in p for p in problems(body % "1, 99"))
+    result = run(body.replace("{profile: step,", "{profile: step, type: Enumeration,") % "Off, Fast")  # item names
+    assert result.ok and result.frame["z.enum_out"].tolist()[-1] == 3
+    csv = body.replace("{profile: step, times: [0, 0.5], values: [%s]}", f"{{profile: csv, file: '{table}', column: e}}")
+    assert any(f"signal 'e': value 2 = 99 {ITEMS}" in p for p in problems(csv))
+    path = tmp_path / "z.yaml"
+    path.write_text(STEP + textwrap.dedent(body % "1, 2"))
+    assert main(["check", "--static", str(path), "--set", "inp.e=7"]) == 1
+    assert f"--set inp.e: signal 'e': value 1 = 7 {ITEMS}" in capsys.readouterr().err  # said to come from --set
+    assert main(["check", "--static", str(path), "--set", "inp.e=Slow"]) == 0
 
 
 def _patched(fmu, tmp_path, old, new, name):

@@ -409,3 +409,76 @@ def test_infinite_parameter_values_are_read_nan_and_infinite_times_are_not(small
         find(root, "ssd", "DefaultExperiment").set("stopTime", "INF")
 
     assert any("invalid time" in p for p in _problems(rewrite(small_ssp, tmp_path / "t.ssp", stop)))
+
+
+# -- issue 25 item 5: a parameter given twice, an Enumeration outside its items, a NUL --------------
+
+
+def test_a_parameter_set_twice_in_one_parameter_set_is_refused(paper1_ssp, tmp_path):
+    twice = _ssv('<ssv:Parameter name="m"><ssv:Real value="1500"/></ssv:Parameter>\n'
+                 '<ssv:Parameter name="v0"><ssv:Real value="20"/></ssv:Parameter>\n'
+                 '<ssv:Parameter name="m"><ssv:Real value="1800"/></ssv:Parameter>')
+    bad = rewrite(paper1_ssp.path, tmp_path / "bad.ssp", replace={"resources/plant.ssv": twice})
+    problem = _one(bad, "Parameter[m]", "parameter 'm' of component 'plant' is set twice in one parameter set "
+                                        "(first at line 2): which value is meant?")
+    assert problem.startswith(f"{bad}!resources/plant.ssv:4 ")
+
+
+def _system_values(*values):
+    """An SSD edit: a ParameterBinding of the top system with inline values (name, ssv type, value)."""
+    def edit(root):
+        system = find(root, "ssd", "System")
+        bindings = etree.Element(ns("ssd", "ParameterBindings"))
+        inline = etree.SubElement(etree.SubElement(bindings, ns("ssd", "ParameterBinding")),
+                                  ns("ssd", "ParameterValues"))
+        parameters = etree.SubElement(etree.SubElement(inline, ns("ssv", "ParameterSet"), version="1.0",
+                                                       name="system"), ns("ssv", "Parameters"))
+        for name, kind, value in values:
+            parameter = etree.SubElement(parameters, ns("ssv", "Parameter"), name=name)
+            etree.SubElement(parameter, ns("ssv", kind), value=value)
+        system.find(ns("ssd", "Elements")).addprevious(bindings)
+    return edit
+
+
+def test_one_parameter_twice_in_a_systems_set_by_two_spellings_is_refused(paper1_ssp, tmp_path):
+    system = find(etree.fromstring(zipfile.ZipFile(paper1_ssp.path).read(SSD)), "ssd", "System").get("name")
+    bad = rewrite(paper1_ssp.path, tmp_path / "bad.ssp", _system_values(
+        ("plant.m", "Real", "1500"), (f"{system}.plant.m", "Real", "1800")))
+    _one(bad, f"Parameter[{system}.plant.m]", "parameter 'm' of component 'plant' is set twice in one parameter set")
+    once = rewrite(paper1_ssp.path, tmp_path / "once.ssp", _system_values(("plant.m", "Real", "1800")))
+    assert load_system(once).participants["plant"].start_values["m"] == 1800.0  # the outer level wins, once
+
+
+@pytest.fixture(scope="module", params=["", "-fmi3"])
+def zoo_ssp(zoo_fmus, tmp_path_factory, request):
+    """A run of ZooTypes (FMI 2.0 and 3.0) exported with its Enumeration and String parameters set."""
+    from cosim.export.ssp import export_ssp
+
+    folder = tmp_path_factory.mktemp("zoo-ssp")
+    run_file = folder / "zoo.yaml"
+    run_file.write_text(f"time: {{stop: 0.3, step: 0.1}}\nparticipants:\n"
+                        f"  z: {{fmu: \"{zoo_fmus['ZooTypes' + request.param]}\", parameters: {{mode0: Fast, "
+                        f"prefix: p}}}}\n")
+    return export_ssp(run_file, folder / "zoo.ssp").path
+
+
+ITEMS = "is not an item of Mode (its items: Off = 1, Slow = 2, Fast = 3)"
+
+
+def test_an_enumeration_value_of_an_ssv_or_an_ssd_binding_must_be_an_item(zoo_ssp, tmp_path):
+    ssv = zipfile.ZipFile(zoo_ssp).read("resources/z.ssv").decode()
+    assert '<ssv:Integer value="3"/>' in ssv
+    for element, needle in (('<ssv:Integer value="99"/>', f"'mode0' = 99 {ITEMS}"),
+                            ('<ssv:Enumeration value="Warp"/>', "'Warp' is not an item of Mode (Off, Slow, Fast)")):
+        bad = rewrite(zoo_ssp, tmp_path / "bad.ssp",
+                      replace={"resources/z.ssv": ssv.replace('<ssv:Integer value="3"/>', element).encode()})
+        _one(bad, "mode0", needle)
+    inline = rewrite(zoo_ssp, tmp_path / "inline.ssp", _system_values(("z.mode0", "Integer", "0")))
+    _one(inline, f"'mode0' = 0 {ITEMS}")
+
+
+def test_a_nul_cannot_reach_a_string_parameter_through_an_ssv(zoo_ssp, tmp_path):
+    ssv = zipfile.ZipFile(zoo_ssp).read("resources/z.ssv").decode()
+    bad = rewrite(zoo_ssp, tmp_path / "bad.ssp",
+                  replace={"resources/z.ssv": ssv.replace('value="p"', 'value="a&#0;b"').encode()})
+    _one(bad, "'resources/z.ssv' is not well-formed XML")  # XML has no NUL character at all
