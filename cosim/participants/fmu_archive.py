@@ -337,6 +337,19 @@ def _sampled_outputs(root) -> bool:
     return bool(found)
 
 
+def _refuse_duplicate_names(path: Path, variables) -> None:
+    """FMUError for the first variable name declared twice: FMI names are unique, and every later
+    look-up by name would find one of the two (fmpy's validator only warns)."""
+    first = {}
+    for mv in variables:
+        if mv.name in first:
+            other = first[mv.name]
+            raise FMUError(f"invalid modelDescription.xml in {path}: the variable name '{mv.name}' is declared "
+                           f"twice, with value references {other.valueReference} (line {other.sourceline}) and "
+                           f"{mv.valueReference} (line {mv.sourceline}); FMI variable names are unique")
+        first[mv.name] = mv
+
+
 def _read_fmu_info(path: Path) -> FMUInfo:
     import fmpy
     from fmpy.validation import validate_model_description
@@ -350,6 +363,7 @@ def _read_fmu_info(path: Path) -> FMUInfo:
                        ) from exc
     except Exception as exc:  # fmpy raises plain Exception / lxml errors with a message
         raise FMUError(f"invalid modelDescription.xml in {path}: {exc}") from exc
+    _refuse_duplicate_names(path, md.modelVariables)
     try:
         findings = tuple(validate_model_description(md))
     except Exception as exc:  # a validator crash must not hide a usable FMU

@@ -194,3 +194,52 @@ def test_cli_inspect_shows_variables_and_dependencies(built_fmus, capsys):
     assert "FMI 3.0" in out and "Model Exchange" in out
     line = next(l for l in out.splitlines() if l.strip().startswith("a "))
     assert "output" in line and "m/s2" in line and "u, theta, s" in line
+
+
+def _two_of_one_name(source, target, old, new):
+    """A copy of the FMU ``source`` whose model description renames the variable ``old`` to ``new``,
+    which another variable already has (tests/support/ssp_tools.rewrite rewrites the zip entry)."""
+    from ssp_tools import rewrite
+
+    md = zipfile.ZipFile(source).read("modelDescription.xml").decode()
+    assert f'name="{old}"' in md and f'name="{new}"' in md
+    return rewrite(source, target, replace={"modelDescription.xml": md.replace(f'name="{old}"', f'name="{new}"',
+                                                                               1).encode()})
+
+
+@pytest.mark.parametrize("stem, vrs", [("VehicleLongitudinal", (10, 12)), ("VehicleLongitudinal-fmi3", (10, 12))])
+def test_two_variables_of_one_name_are_refused_at_load_in_every_command(built_fmus, tmp_path, capsys, stem, vrs):
+    """Issue 25 item 24: fmpy's validator only warned, and the run failed on a unit mismatch of the
+    variable it happened to keep."""
+    import cosim_process
+
+    fmu = _two_of_one_name(built_fmus[stem], tmp_path / "dup.fmu", "a", "v")
+    message = (f"invalid modelDescription.xml in {fmu}: the variable name 'v' is declared twice, with value "
+               f"references {vrs[0]} (line ")
+    path = tmp_path / "run.yaml"
+    path.write_text(run_file(fmu))
+    for command in (["check", "--static", str(path)], ["check", str(path)], ["inspect", str(fmu)]):
+        assert main(command) == 1
+        err = capsys.readouterr().err
+        assert message in err, err
+        assert f"and {vrs[1]} (line " in err and "unit mismatch" not in err and "WARNING" not in err
+    result = cosim_process.run("run", str(path), "--out", str(tmp_path / "out"))
+    assert result.returncode == 1 and message in result.stderr and "unit mismatch" not in result.stderr
+    assert f"{path}:4 participants.plant.fmu: " in result.stderr  # at the line that names the FMU
+
+
+def test_two_variables_of_one_name_in_an_fmi1_fmu_or_an_ssp_component_too(built_fmus, zoo_fmus, tmp_path, capsys):
+    from ssp_tools import rewrite
+
+    fmu = _two_of_one_name(zoo_fmus["ZooTypes-fmi1-cs"], tmp_path / "dup1.fmu", "int_in", "real_in")
+    assert main(["inspect", str(fmu)]) == 1
+    assert "the variable name 'real_in' is declared twice, with value references 1" in capsys.readouterr().err
+    demo = tmp_path / "demo.ssp"
+    path = tmp_path / "run.yaml"
+    path.write_text(run_file(built_fmus["VehicleLongitudinal"]))
+    assert main(["export-ssp", str(path), str(demo)]) == 0
+    capsys.readouterr()
+    hostile = _two_of_one_name(built_fmus["VehicleLongitudinal"], tmp_path / "dup.fmu", "a", "v")
+    bad = rewrite(demo, tmp_path / "bad.ssp", replace={"resources/VehicleLongitudinal.fmu": hostile.read_bytes()})
+    assert main(["check", "--static", str(bad)]) == 1
+    assert "the variable name 'v' is declared twice" in capsys.readouterr().err
