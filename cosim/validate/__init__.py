@@ -28,6 +28,7 @@ from cosim.validate.baseline import (
     worst_excess,
 )
 from cosim.validate.criteria import evaluate
+from cosim.validate.owner import claim_folder, refuse_foreign
 from cosim.validate.execute import (
     DaskCluster,
     LocalWorkers,
@@ -115,7 +116,8 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
     the suite's (``cosim validate --timeout``); ``overrides``: parameters set in every run
     (``cosim validate --set``); ``save_baseline``: a folder to store each run's results in as a
     baseline; ``baseline``: such a folder to compare each run against (:mod:`.baseline`; a
-    folder that holds no baseline is a BaselineError before any run). ``workers``: local processes
+    folder that holds no baseline is a BaselineError before any run; ``out`` or ``save_baseline``
+    holding another suite's results or baseline a ForeignFolderError, :mod:`.owner`). ``workers``: local processes
     (or the LocalCluster's workers of ``dask="local"``), never more than the runs nor
     :data:`~cosim.validate.execute.WORKERS_PER_CPU` per CPU (:func:`~cosim.validate.execute.pool_size`;
     ValueError outside ``[0, MAX_WORKERS]``)."""
@@ -126,6 +128,9 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
         raise BaselineError(f"--baseline and --save-baseline name the same folder {baseline}: each run would be "
                             "compared with itself; save the new baseline elsewhere")
     reference = Baseline(baseline) if baseline is not None else None
+    refuse_foreign(out, suite, "results", "--out")  # before a worker starts; again under the lock
+    if save_baseline is not None:
+        refuse_foreign(save_baseline, suite, "baseline", "--save-baseline")
     if limits is not None:
         def override(own: Limits) -> Limits:
             return Limits(limits.run_timeout or own.run_timeout, limits.call_timeout or own.call_timeout,
@@ -144,6 +149,7 @@ def run_suite(path: Path | str, out: Path | str, workers: int = 2, dask: str | N
             check_suite(suite, progress)  # else checked run by run while the first runs go (_run_checked_suite)
         out = Path(out)
         with OutputLock(out, "validate"):
+            claim_folder(out, suite, "results", "--out")  # another suite's folder: refused, never mixed
             writer = None
             if save_baseline is not None:
                 from cosim.runner import package_versions

@@ -27,6 +27,7 @@ from cosim.documents.outputs import make_folder, open_new, refuse_link, write_te
 from cosim.errors import CosimError
 from cosim.validate.band import SignalComparison, Tolerance, compare_signal, series_problem
 from cosim.validate.criteria import resolve_signal
+from cosim.validate.owner import claim_folder
 
 INDEX = "baseline.json"
 FORMAT = 1
@@ -79,6 +80,7 @@ class BaselineWriter:
 
     def __init__(self, folder: Path | str, suite, versions: dict[str, str]):
         self.folder = Path(folder)
+        claim_folder(self.folder, suite, "baseline", "--save-baseline")  # another suite's: refused, never mixed
         make_folder(self.folder / "runs", inside=self.folder)  # no link at runs/ (nor at the files)
         # an interrupted save must not leave an old index pointing at files this one rewrote:
         # until close() the folder holds no baseline

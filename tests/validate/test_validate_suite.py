@@ -335,3 +335,72 @@ def test_the_pool_size_rule_and_its_help(built_fmus, tmp_path, capsys):
         main(["validate", "--help"])
     help_text = " ".join(capsys.readouterr().out.split())
     assert f"Never more than the suite's runs nor {WORKERS_PER_CPU} per CPU; at most {MAX_WORKERS}" in help_text
+
+
+def _folder_state(folder):
+    """Every file below ``folder`` with its content hash (what a refused command must not change)."""
+    import hashlib
+
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file() and p.name != ".cosim.lock"}
+
+
+def test_a_folder_of_another_suite_is_refused_never_mixed(built_fmus, tmp_path):
+    """``--resume`` into another suite's folder replaced its reports and mixed both suites in
+    runs/; a plain --out and --save-baseline into another suite's folder are refused the same way."""
+    from cosim_process import run
+
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    mine = suite_file(tmp_path, MATRIX, CRITERIA)  # suite 't'
+    other = _write(tmp_path / "other.yaml", "name: other\nbase: base.yaml\nmatrix:\n  mass: {parameter: plant.m, "
+                                            f"values: [1300]}}\ncriteria:\n{textwrap.indent(CRITERIA, '  ')}")
+    (tmp_path / "twin").mkdir()  # another suite of the same name 't', in another folder
+    base_run(tmp_path / "twin", built_fmus["VehicleLongitudinal"])
+    twin = suite_file(tmp_path / "twin", MATRIX, CRITERIA)
+    out, base = tmp_path / "out", tmp_path / "base"
+    assert main(["validate", str(mine), "--out", str(out), "-q", "--workers", "0", "--save-baseline", str(base)]) == 0
+    assert json.loads((out / "suite.json").read_text()) == {"format": 1, "suite": "t", "file": str(mine.resolve())}
+    before, baseline_before = _folder_state(out), _folder_state(base)
+    for suite, name in ((other, "other"), (twin, "t")):
+        for extra in (["--resume"], []):
+            done = run("validate", str(suite), "--out", str(out), "--workers", "0", *extra)
+            assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
+            assert done.stderr.strip() == (
+                f"cosim validate: error: {out} holds the results of suite 't' ({mine.resolve()}), not of suite "
+                f"'{name}' ({suite.resolve()}): the two would mix; give another --out (or remove {out} first)")
+        done = run("validate", str(suite), "--out", str(tmp_path / f"new-{name}"), "--workers", "0",
+                   "--save-baseline", str(base))
+        assert done.returncode == 1 and f"{base} holds the baseline of suite 't'" in done.stderr
+        assert "give another --save-baseline" in done.stderr and not (tmp_path / f"new-{name}").exists()
+    assert _folder_state(out) == before and _folder_state(base) == baseline_before  # nothing touched
+    (base / "suite.json").unlink()  # a baseline saved before folders recorded their suite: its index says
+    from cosim.validate.owner import ForeignFolderError
+
+    with pytest.raises(ForeignFolderError, match="holds the baseline of suite 't'"):
+        run_suite(other, tmp_path / "elsewhere", workers=0, save_baseline=base)
+    assert run_suite(mine, out, workers=0, resume=True).reused == 4  # the suite's own folder goes on
+
+
+def test_a_suite_that_moved_keeps_its_folder(built_fmus, tmp_path):
+    """The same suite from another checkout (its recorded file gone) resumes its own folder."""
+    (tmp_path / "a").mkdir()
+    base_run(tmp_path / "a", built_fmus["VehicleLongitudinal"])
+    first = suite_file(tmp_path / "a", MATRIX, CRITERIA)
+    assert run_suite(first, tmp_path / "out", workers=0).executed == 4
+    (tmp_path / "a").rename(tmp_path / "b")
+    moved = tmp_path / "b" / "suite.yaml"
+    again = run_suite(moved, tmp_path / "out", workers=0, resume=True)
+    assert (again.executed, again.reused) == (0, 4)
+    assert json.loads((tmp_path / "out" / "suite.json").read_text())["file"] == str(moved.resolve())
+
+
+def test_a_link_at_the_suite_record_is_refused(built_fmus, tmp_path):
+    from cosim.errors import LinkedOutputError
+
+    base_run(tmp_path, built_fmus["VehicleLongitudinal"])
+    target = _write(tmp_path / "precious.txt", "keep me\n")
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "suite.json").symlink_to(target)
+    with pytest.raises(LinkedOutputError, match="suite.json"):
+        run_suite(suite_file(tmp_path, MATRIX, CRITERIA), tmp_path / "out", workers=0)
+    assert target.read_text() == "keep me\n"
