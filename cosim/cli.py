@@ -61,18 +61,6 @@ def _overrides(items: list[str]) -> dict[str, dict]:
     return result
 
 
-def _folder_name(name: str) -> str:
-    """The default results folder's name, ``out/<name>``: the run's name as one plain path
-    component. (The name may come from an SSP archive, which must not choose where results go.)"""
-    folder = Path(str(name)).name
-    if folder in ("", ".", "..") or "\\" in folder:
-        from cosim.errors import ConfigError, Problem
-
-        raise ConfigError([Problem("--out", None, "", f"the run's name {name!r} cannot be a results folder "
-                                                       f"name; give the folder with --out")])
-    return folder
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.runtime.isolate import enable_fault_dump, run_isolated
 
@@ -80,22 +68,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         argv = list(sys.argv[2:]) if args.argv is None else list(args.argv)
         return run_isolated([a for a in argv if a != "--isolate"])
     enable_fault_dump()
-    from cosim.runner import run_system
-    from cosim.system import load_system
+    import time
 
+    from cosim.runner import default_results_folder, load_guarded, run_system
+
+    started = time.monotonic()  # the run's timeout counts from here: reading and loading too
     overrides = _overrides(args.set)
-    from cosim.system import is_ssp
-
-    if is_ssp(args.file) or args.algorithm or args.step or args.stop:
-        from cosim.system import load_run_system
-
-        system = load_run_system(args.file, overrides, step=args.step, stop=args.stop, algorithm=args.algorithm)
-    else:
-        system = load_system(args.file, overrides)
-    from dataclasses import replace
-
-    system.spec = replace(system.spec, limits=_with_timeouts(system.spec.limits, args))
-    out = args.out or system.spec.output_dir or str(Path("out") / _folder_name(system.spec.name))
+    system = load_guarded(args.file, overrides, started, args.timeout, args.call_timeout, step=args.step,
+                          stop=args.stop, algorithm=args.algorithm)
+    out = args.out or default_results_folder(system.spec)
     formats = tuple(f.strip() for f in args.format.split(",")) if args.format else system.spec.formats
     unknown = [f for f in formats if f not in ("csv", "parquet")]
     if unknown:
@@ -108,7 +89,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from cosim.report.plot import planned_plot
 
     plot = planned_plot(out) if args.plot else None  # a link at results.png is refused before the run
-    result = run_system(system, out, formats, overrides, progress=not args.quiet)
+    result = run_system(system, out, formats, overrides, progress=not args.quiet, started=started)
     meta = result.metadata
     if plot is not None:
         plot()
@@ -193,25 +174,24 @@ def _cmd_export_controller(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from cosim.system import is_ssp, load_system
+    import time
+
+    from cosim.system import is_ssp
 
     kind = "run" if is_ssp(args.file) else _document_kind(args.file)
     if kind != "run":
         return _check_other_kind(args, kind)
-    system = load_system(args.file, _overrides(args.set))
+    from cosim.runner import load_guarded
+
+    started = time.monotonic()
+    system = load_guarded(args.file, _overrides(args.set), started, args.timeout, args.call_timeout)
     spec = system.spec
     algorithm = system.algorithm()
     initialised = ""
     if not args.static:  # what cosim run does before step 0: load, instantiate, initialise, free
-        from cosim.errors import CosimError, InitializationCheckError
+        from cosim.checks import check_initialisation
 
-        try:
-            algorithm.initialize(spec.time.start, spec.time.stop)
-        except CosimError as exc:
-            raise InitializationCheckError(f"initialisation (as 'cosim run' makes it before step 0) failed: "
-                                           f"{exc}") from exc
-        finally:
-            algorithm.terminate(failed=True)
+        check_initialisation(system, algorithm, started)
         initialised = ", initialised"
     print(f"{args.file}: ok ({len(system.participants)} participants, {len(system.connections)} "
           f"connections, {spec.algorithm} order: {' -> '.join(algorithm.order)}{initialised})")
@@ -255,6 +235,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         print(f"  Model Exchange: {info.continuous_states} continuous states, {info.event_indicators} event indicators")
     for feature in info.unsupported:
         print(f"  not supported by cosim: {feature}")
+    for interface, problem in info.binary_problems.items():
+        print(f"  cannot run on this machine ({interface}): {problem}")
     rows = []
     for mv in info.model_variables.values():
         if not (args.all or mv.causality != "local"):
@@ -386,20 +368,10 @@ def _at_least_one(text: str) -> int:
 
 def _timeout_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timeout", type=_seconds, metavar="S",
-                   help="end a run that takes longer than S seconds of wall time (status 'timeout', exit 1; "
-                        "overrides the file's timeout)")
+                   help="end a run that takes longer than S seconds of wall time, from reading the files to "
+                        "terminating the FMUs (status 'timeout', exit 1; overrides the file's timeout)")
     p.add_argument("--call-timeout", type=_seconds, metavar="S",
                    help="end a run when one call into a participant (an FMU's doStep) takes longer than S seconds")
-
-
-def _with_timeouts(limits, args: argparse.Namespace):
-    from dataclasses import replace
-
-    if args.timeout is not None:
-        limits = replace(limits, run_timeout=args.timeout)
-    if args.call_timeout is not None:
-        limits = replace(limits, call_timeout=args.call_timeout)
-    return limits
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -523,6 +495,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--static", action="store_true",
                    help="check the files only: do not load the FMUs' binaries and initialise them (by default "
                         "check instantiates and initialises every participant as 'run' does before step 0)")
+    _timeout_options(p)
     p.add_argument("--quiet", "-q", action="store_true",
                    help="no progress while a large suite is expanded and checked (a bar on a terminal, a line "
                         "every COSIM_PROGRESS_INTERVAL s in a log)")
@@ -627,21 +600,28 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     import logging
 
+    _tolerant_streams()
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = None if argv is None else list(argv)[1:]  # the subcommand's own arguments
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="cosim: %(levelname)s: %(name)s: %(message)s")
-    from cosim.errors import CosimError
+    from cosim.errors import CosimError, RunTimeout
 
     try:
         return args.func(args)
     except CosimError as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except RunTimeout as exc:  # the run guard's timeout outside a run's stepping (loading, check)
+        print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt as exc:  # SIGINT, or RunInterrupted (SIGTERM, SIGHUP)
-        print(f"cosim {args.command}: {exc or 'interrupted'}", file=sys.stderr)
+        print(f"cosim {args.command}: {str(exc) or 'interrupted by SIGINT'}", file=sys.stderr)
         return getattr(exc, "exit_code", 130)
+    except MemoryError:  # `ulimit -v` below what numpy and the FMUs need, or a run beyond the machine
+        print(f"cosim {args.command}: error: out of memory{_address_space_limit()}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # `cosim inspect X | head`: the reader has gone, nothing more to say
         _silence_stdout()
         return 1
@@ -649,6 +629,29 @@ def main(argv: list[str] | None = None) -> int:
         where = f" {exc.filename}" if exc.filename else ""
         print(f"cosim {args.command}: error: cannot use{where}: {exc.strerror or exc}", file=sys.stderr)
         return 1
+
+
+def _tolerant_streams() -> None:
+    """Print what the terminal's encoding cannot show as escapes (``\\xe5``) instead of failing:
+    a run named 'lång' must not end in UnicodeEncodeError under ``PYTHONIOENCODING=ascii``."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):
+                pass
+
+
+def _address_space_limit() -> str:
+    """`` (the address-space limit, ulimit -v, is 150000 kB)`` when one is set, else ``""``."""
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    except (ImportError, OSError, ValueError):
+        return ""
+    return "" if soft == resource.RLIM_INFINITY else f" (the address-space limit, ulimit -v, is {soft // 1024} kB)"
 
 
 def _silence_stdout() -> None:

@@ -166,6 +166,20 @@ class ControllerError(CosimError):
         super().__init__(message)
 
 
+_AN_LETTERS = set("AEFHILMNORSX")  # letters whose names begin with a vowel sound: an FMU, an SSP
+
+
+def with_article(word: str) -> str:
+    """``word`` after its indefinite article, for messages: ``an independent``, ``a parameter``,
+    ``an Int32``, ``a UInt8``, ``an FMU``, ``an SSP``, ``a unit``."""
+    text = str(word)
+    if len(text) > 1 and text[:2].isupper():  # an acronym (FMU, SSP, UInt8) reads letter by letter
+        return f"{'an' if text[0] in _AN_LETTERS else 'a'} {text}"
+    lower = text.lower()
+    vowel = lower[:1] in ("a", "e", "i", "o") or (lower[:1] == "u" and not lower.startswith(("uni", "use", "usu")))
+    return f"{'an' if vowel else 'a'} {text}"
+
+
 def did_you_mean(name: str, choices) -> str:
     """`` (did you mean 'x'?)`` for the closest of ``choices`` to ``name``, or ``""``."""
     import difflib
@@ -184,17 +198,20 @@ class RunTimeout(BaseException):
     """
 
     def __init__(self, limit: str = "run", seconds: float | None = None, participant: str | None = None,
-                 function: str | None = None, time: float | None = None):
+                 function: str | None = None, time: float | None = None, phase: str | None = None):
         self.limit = limit
         self.seconds = seconds
         self.participant = participant
         self.function = function
         self.time = time
+        self.phase = phase  # what the run was doing if not stepping ("preparing the run")
         super().__init__(self.describe())
 
     def describe(self) -> str:
         what = "the run" if self.limit == "run" else "one call"
         text = f"timeout: {what} took longer than {self.seconds:g} s" if self.seconds else "timeout"
+        if self.phase:
+            text += f" ({self.phase})"
         if self.participant:
             text += f"; in progress: participant '{self.participant}'"
             if self.function:
@@ -222,6 +239,24 @@ class RunInterrupted(KeyboardInterrupt):
         if time is not None:
             text += f" at t = {time:g} s"
         super().__init__(text)
+
+
+class ParticipantExited(CosimError):
+    """A participant ended the process from inside a call: an FMU's ``exit()`` / ``_exit()``.
+
+    Attributes: ``participant``, ``function`` (the FMI call it was in, when known), ``exit_function``
+    (``"exit"``, ``"_exit"``, ...), ``exit_status`` (the status the FMU gave, which the process
+    does not end with: cosim's exit code is 1), ``time`` [s] (the communication point).
+    """
+
+    def __init__(self, participant: str | None, function: str | None, exit_function: str, exit_status: int,
+                 time: float | None = None):
+        self.participant, self.function, self.time = participant, function, time
+        self.exit_function, self.exit_status = exit_function, exit_status
+        who = f"participant '{participant}'" if participant else "an FMU"
+        inside = f" inside {function}" if function else ""
+        at = f" at t = {time:g} s" if time is not None else ""
+        super().__init__(f"{who} called {exit_function}({exit_status}){inside}{at}")
 
 
 class OutputBusyError(CosimError):

@@ -26,7 +26,8 @@ from pathlib import Path
 from typing import Any
 
 from cosim.documents.outputs import output_folder, refuse_link, replace_text
-from cosim.errors import ResultsWriteError, RunInterrupted, RunTimeout
+from cosim.errors import ParticipantExited, ResultsWriteError, RunInterrupted, RunTimeout
+from cosim.master import exits
 from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master.connections import split_signal
 from cosim.master.execution import Execution
@@ -217,9 +218,43 @@ class _Progress:
         self._progress.close()
 
 
+def default_results_folder(spec) -> str:
+    """Where ``cosim run`` writes without ``--out``: the run file's ``output.dir``, else
+    ``out/<name>``, the run's name as one plain path component (the name may come from an SSP
+    archive, which must not choose where results go)."""
+    if spec.output_dir:
+        return str(spec.output_dir)
+    folder = Path(str(spec.name)).name
+    if folder in ("", ".", "..") or "\\" in folder:
+        from cosim.errors import ConfigError, Problem
+
+        raise ConfigError([Problem("--out", None, "", f"the run's name {spec.name!r} cannot be a results folder "
+                                                       f"name; give the folder with --out")])
+    return str(Path("out") / folder)
+
+
+def load_guarded(path, overrides: dict | None, started: float, run_timeout: float | None = None,
+                 call_timeout: float | None = None, step: float | None = None, stop: float | None = None,
+                 algorithm: str | None = None) -> System:
+    """The system of a run file or an .ssp (:func:`cosim.system.load_run_system`), read and built
+    under the run guard: the given timeouts from the start, the file's once it is read (the
+    given ones win, and are the run's). So a model description of 10^5 variables or an SSP of
+    thousands of components cannot outlast ``--timeout`` (counted from ``started``, a
+    ``time.monotonic()``); a timeout raises :class:`~cosim.errors.RunTimeout`."""
+    from cosim.runtime.guard import preparation_guard
+    from cosim.system import build_system, load_run_spec
+
+    with preparation_guard(run_timeout, call_timeout, started, "reading the run and its FMUs") as guard:
+        spec = load_run_spec(path, overrides, step=step, stop=stop, algorithm=algorithm)
+        limits = dataclasses.replace(spec.limits, run_timeout=run_timeout or spec.limits.run_timeout,
+                                     call_timeout=call_timeout or spec.limits.call_timeout)
+        guard.set_limits(limits.run_timeout, limits.call_timeout)
+        return build_system(dataclasses.replace(spec, limits=limits))
+
+
 def run_system(system: System, out_dir: Path | str | None = None, formats: tuple[str, ...] = ("csv",),
                overrides: dict | None = None, progress: bool = False, chunk_rows: int = 500,
-               hard_stop: bool = True, last_words=None) -> RunResult:
+               hard_stop: bool = True, last_words=None, started: float | None = None) -> RunResult:
     """Run ``system``; write results and run.json into ``out_dir`` if given.
 
     A run error is not raised: it is returned in :attr:`RunResult.error` and recorded in
@@ -230,19 +265,21 @@ def run_system(system: System, out_dir: Path | str | None = None, formats: tuple
     (:mod:`cosim.runtime.guard`) writes what was recorded and run.json and ends the process
     (``hard_stop=False``: it does not, for callers that must never exit); ``last_words``, if
     given, is called with the :class:`RunResult` so far just before (a suite's worker sends it on).
-    Raises OutputBusyError if another process writes into ``out_dir``.
+    ``started``: the ``time.monotonic()`` the run's timeout counts from (the command's start, so
+    that loading the FMUs counts too; default: now). Raises OutputBusyError if another process
+    writes into ``out_dir``.
     """
     out = Path(out_dir) if out_dir is not None else None
     lock = OutputLock(out).acquire() if out is not None else None
     try:
-        return _run(system, out, formats, overrides or {}, progress, chunk_rows, hard_stop, last_words)
+        return _run(system, out, formats, overrides or {}, progress, chunk_rows, hard_stop, last_words, started)
     finally:
         if lock is not None:
             lock.release()
 
 
 def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: dict, progress: bool,
-         chunk_rows: int, hard_stop: bool, last_words) -> RunResult:
+         chunk_rows: int, hard_stop: bool, last_words, started: float | None) -> RunResult:
     spec = system.spec
     algorithm = system.algorithm(_recorded_by_participant(system.recorded, list(system.participants)))
     metadata = _metadata_of(system, algorithm, overrides)
@@ -260,19 +297,26 @@ def _run(system: System, out: Path | None, formats: tuple[str, ...], overrides: 
                 sink.close()
             raise
     run = _RunState(system, execution, recorder, metadata, out, child_reporter(), last_words)
+    execution.stepping_ended = run.stepping_ended
     limits = spec.limits
     guard = RunGuard(limits.run_timeout, limits.call_timeout, execution.live_progress,
-                     run.hard_stop if hard_stop else None, report=run.reporter)
+                     run.hard_stop if hard_stop else None, report=run.reporter, started=started, stepping=True)
     bar = _Progress(execution.total_steps, spec.name, progress)
     if run.reporter is not None:
         bar = _with_step_counter(bar, run.reporter)
     wall = _time.perf_counter()
     error: BaseException | None = None
     try:
-        with guard:
+        with guard, exits.handled_by(run.exited):
             execution.run(bar)
     except Exception as exc:  # any failure of a step is a failed run, recorded with its error
         error = exc
+        if isinstance(guard.fired, (RunTimeout, RunInterrupted)):  # it reached the run as an error of the FMU
+            guard.acknowledge()  # that caught it: the run timed out or was interrupted, whatever the FMU says
+            error = guard.fired
+            if isinstance(error, RunInterrupted):
+                run.interrupted = True
+                raise error from exc
     except RunTimeout as exc:  # the guard's timeout: a failed run with its own status
         guard.acknowledge()
         error = guard.fired if isinstance(guard.fired, RunTimeout) else exc
@@ -339,11 +383,27 @@ def _open_sinks(out: Path, columns: list[str], types: dict[str, str], formats: t
     return sinks
 
 
+def _rows_on_disk(recorder: Recorder) -> dict[str, Any]:
+    """run.json's count of what reached the disk: ``results`` (the files that exist),
+    ``rows_recorded`` (the rows every one of them holds) and, when the files differ (a disk that
+    filled between two writes of a chunk), ``rows_in_files`` per file. Without files: the rows
+    recorded in memory."""
+    if not recorder.sinks:
+        return {"rows_recorded": recorder.rows, "results": []}
+    files = dict(filter(None, (sink.on_disk() for sink in recorder.sinks)))
+    record: dict[str, Any] = {"rows_recorded": min(files.values(), default=0), "results": list(files)}
+    if len(set(files.values())) > 1 or len(files) < len(recorder.sinks):
+        record["rows_in_files"] = files
+    return record
+
+
 def _status(error: BaseException | None, interrupted: bool, terminated: bool) -> str:
     if error is None:
         return "terminated" if terminated else "ok"
     if isinstance(error, RunTimeout):
         return "timeout"
+    if isinstance(error, ParticipantExited):
+        return "crashed"
     return "interrupted" if interrupted else "failed"
 
 
@@ -361,6 +421,7 @@ class _RunState:
         if reporter is not None:
             reporter(out=str(out) if out is not None else None, total=execution.total_steps, finished=False,
                      start=execution.time_of(0), step_size=system.spec.time.step)
+            execution.live_counter = reporter.counter_address
 
     def _update(self, error: BaseException | None, wall: float) -> None:
         execution, termination = self.execution, self.execution.termination
@@ -371,9 +432,12 @@ class _RunState:
             step_time_s=round(max(execution.run_seconds - execution.initialize_seconds, 0.0), 6),
             steps_completed=execution.step_count,
             steps_total=execution.total_steps,
-            rows_recorded=self.recorder.rows,
-            results=[sink.path.name for sink in self.recorder.sinks],
+            **_rows_on_disk(self.recorder),
         )
+        self.metadata.pop("phase", None)
+        self.metadata["results_complete"] = (
+            (execution.step_count == execution.total_steps or termination is not None)
+            and self.metadata["rows_recorded"] == execution.step_count + 1)
         if execution.loop_engine:
             self.metadata["loop"] = dict(execution.loop_engine)
         stats = execution.algorithm.loop_iterations
@@ -386,6 +450,16 @@ class _RunState:
             self.metadata["termination"] = {"participant": termination.participant, "function": termination.function,
                                             "time": termination.time, "message": str(termination)}
 
+    def stepping_ended(self, error: BaseException | None) -> None:
+        """The last row is on disk; the participants are terminated and freed next. run.json says
+        so (``phase: "terminate"``, the steps and rows counted): a crash or an exit inside
+        terminate or free leaves it complete but for the final status."""
+        if self.out is None:
+            return
+        self._update(error, 0.0)
+        self.metadata.update(status="running", phase="terminate", wall_time_s=None)
+        _write_json(self.out / "run.json", self.metadata)
+
     def finish(self, error: BaseException | None, wall: float) -> None:
         self._update(error, wall)
         if self.out is not None:
@@ -396,6 +470,29 @@ class _RunState:
     def hard_stop(self, status: str, error: BaseException) -> None:
         """The run is stuck in a call that does not return: keep what was recorded, say why."""
         self.interrupted = status == "interrupted"
+        self._keep_and_say(error, "the process was ended by the run guard: a call did not return",
+                           f"cosim: {error}: the call did not return, so the process ends here")
+
+    def exited(self, error: ParticipantExited) -> None:
+        """A participant called ``exit()`` inside a call (:mod:`cosim.master.exits`, which ends
+        the process next): keep what was recorded; run.json ``crashed`` with the call and step."""
+        from cosim.runtime.crash import crash_record, position
+
+        done, time = self.execution.live_progress()
+        phase = self.metadata.get("phase") or (None if self.execution.initialized else "initialize")
+        where, time = position(done, self.execution.total_steps, time, phase)
+        error = ParticipantExited(error.participant, error.function, error.exit_function, error.exit_status, time)
+        self.metadata["crash"] = crash_record(error.participant, error.function, done, error.time,
+                                              exit_function=error.exit_function, exit_status=error.exit_status)
+        ended = "while the participants were terminated" if phase == "terminate" else "before the run ended"
+        self._keep_and_say(error, f"the process was ended by {error.exit_function}() inside an FMU",
+                           f"cosim: {_without_time(error)}{where}, {ended}: the process ends here with exit code "
+                           f"{exits.EXIT_CODE}")
+
+    def _keep_and_say(self, error: BaseException, stopped: str, line: str) -> None:
+        """The process ends next: the rows recorded so far to disk, run.json with the error and
+        ``stopped``, the results handed on (a suite's worker), then ``line`` (with where the
+        results are) on stderr."""
         started = self.metadata.get("started_at")
         try:
             self.execution.salvage()  # the rows the compiled loop recorded since Python last entered it
@@ -405,9 +502,12 @@ class _RunState:
             self.recorder.simulation_ended(error)  # the partial chunk, and every sink closed
         except Exception:  # noqa: BLE001 - the process ends next; keep what can be kept
             pass
+        phase = self.metadata.get("phase")
         self._update(error, 0.0)
+        if phase:
+            self.metadata["phase"] = phase
         self.metadata["wall_time_s"] = None
-        self.metadata["stopped"] = "the process was ended by the run guard: a call did not return"
+        self.metadata["stopped"] = stopped
         self.metadata.setdefault("started_at", started)
         for participant in self.system.participants.values():
             discard = getattr(participant, "discard_files", None)
@@ -426,8 +526,12 @@ class _RunState:
                 self.last_words(RunResult(_frame_of(self.recorder, self.out)(), self.metadata, self.out, error))
             except Exception as exc:  # noqa: BLE001 - the process ends next
                 where += f" (the results could not be handed on: {exc})"
-        print(f"cosim: {error}: the call did not return, so the process ends here{where}", file=sys.stderr,
-              flush=True)
+        print(f"{line}{where}", file=sys.stderr, flush=True)
+
+
+def _without_time(error: ParticipantExited) -> str:
+    """The exit's message without its time (the line that prints it names the step and time)."""
+    return str(ParticipantExited(error.participant, error.function, error.exit_function, error.exit_status))
 
 
 def _variable_of(system: System, signal: str):

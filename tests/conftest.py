@@ -50,6 +50,15 @@ def test_fmus(tmp_path_factory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="session")
+def hostile_fmus(tmp_path_factory) -> dict[str, Path]:
+    """VehicleLongitudinal rebuilt with code injected into every FMI function, which misbehaves
+    as ``$COSIM_HOSTILE`` says (:mod:`hostile_fmus`): ``{"fmi2": path, "fmi3": path}``."""
+    from hostile_fmus import build_hostile_fmus
+
+    return build_hostile_fmus(tmp_path_factory.mktemp("hostile-fmus"))
+
+
+@pytest.fixture(scope="session")
 def paper1_ssp(built_fmus, tmp_path_factory):
     """``scenarios/paper1_adaptive.yaml`` exported with ``cosim export-ssp`` (once per session)."""
     from cosim.export.ssp import export_ssp

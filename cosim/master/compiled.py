@@ -44,9 +44,10 @@ from pathlib import Path
 import numpy as np
 
 from cosim.errors import CosimError, TerminationRequested
+from cosim.master import shield
 from cosim.master.shield import shielded
 
-ABI_VERSION = 3
+ABI_VERSION = 4
 ENV = "COSIM_LOOP"  # auto (default) | python | compiled
 LIBRARY_ENV = "COSIM_LOOP_LIBRARY"  # a path to the library, instead of the build folder's
 
@@ -56,7 +57,7 @@ C_TYPES = {"Float64": 0, "Float32": 1, "Int8": 2, "UInt8": 3, "Int16": 4, "UInt1
 BOOL8, BOOL32 = 10, 11
 
 DONE, CHUNK_FULL, PYTHON_UNIT, ERROR, NONFINITE_INPUT, NONFINITE_OUTPUT, DISCARD, TERMINATE, \
-    STEP_UNRECORDED, OVERRUN = range(10)
+    STEP_UNRECORDED, OVERRUN, STOP = range(11)
 CALL_NONE, CALL_SET, CALL_DO_STEP, CALL_GET = range(4)
 
 
@@ -171,7 +172,7 @@ class _Loop(ctypes.Structure):
                 ("value_ctypes", _p), ("real_chunk", _p), ("value_chunk", _p), ("fill", _i64),
                 ("chunk_rows", _i64), ("pos", _i32), ("stage", _i32), ("terminated", _i32), ("unit", _i32),
                 ("call", _i32), ("group", _i32), ("status", _i32), ("current_unit", _i32),
-                ("current_call", _i32)]
+                ("current_call", _i32), ("progress", _p), ("stop", _p)]
 
 
 _STRUCTS = (_Group, _Map, _Transfer, _Unit, _Loop, _Profile)
@@ -409,6 +410,8 @@ class CompiledLoop:
 
         loop, recorder = self.loop, self.recorder
         loop.k = execution.step_count
+        loop.progress = execution.live_counter
+        loop.stop = ctypes.addressof(shield.STOP_FLAG)
         while True:
             loop.fill = recorder.chunk_fill if recorder is not None else 0
             self._entry_fill = loop.fill
@@ -421,14 +424,18 @@ class CompiledLoop:
             finally:
                 calls.compiled_probe = None
             with shielded():  # counted and recorded together, or neither
-                self._absorb(self._entry_fill)
-                execution.step_count = int(loop.k)
+                try:
+                    self._absorb(self._entry_fill)  # may fail writing a full chunk (a full disk)
+                finally:
+                    execution.step_count = int(loop.k)  # the steps were taken: counted all the same
             self._refresh()
             if progress is not None:
                 progress(execution.step_count)
             if code == DONE:
                 return
-            if code == CHUNK_FULL:
+            if code in (CHUNK_FULL, STOP):
+                shield.raise_if_stop_requested()
+                shield.STOP_FLAG.value = 0  # a flag without a request (it was taken up in Python)
                 continue
             if code == PYTHON_UNIT:
                 self._python_unit(execution)

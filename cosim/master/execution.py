@@ -14,6 +14,7 @@ from typing import Protocol
 
 from cosim.errors import StepSizeError
 from cosim.master.algorithm import FixedStepAlgorithm
+from cosim.master import shield
 from cosim.master.shield import shielded
 from cosim.master.time import TimeResolutionError, to_seconds, to_ticks
 
@@ -68,6 +69,10 @@ class Execution:
         self.run_seconds = 0.0  # wall time of run() up to termination
         self.compiled = None  # the compiled stepping loop while it runs
         self.loop_engine: dict = {}  # which stepping loop ran: {"engine": "compiled"} or python with the reason
+        # Called with the run's error (or None) once the last row is on disk, before the
+        # participants are terminated (the runner writes run.json there).
+        self.stepping_ended: Callable[[BaseException | None], None] | None = None
+        self.live_counter: int | None = None  # address of an int64 the compiled loop stores each completed step in
 
     def time_of(self, step: int) -> float:
         """Communication point of macro step ``step`` [s], computed in integer ticks."""
@@ -91,6 +96,11 @@ class Execution:
         if compiled is not None:
             compiled.salvage()
             self.step_count = compiled.live_step()
+
+    @property
+    def initialized(self) -> bool:
+        """True once every participant is instantiated and initialised (the first row recorded)."""
+        return self._initialized
 
     def initialize(self) -> None:
         self.algorithm.initialize(self.time_of(0), to_seconds(self.stop_ticks))
@@ -151,6 +161,7 @@ class Execution:
                 finally:
                     self.compiled = None
             while self.step_count < self.total_steps and self.termination is None:
+                shield.raise_if_stop_requested()  # the run guard's stop, at a step's boundary
                 self.step()
                 if progress is not None:
                     progress(self.step_count)
@@ -159,12 +170,27 @@ class Execution:
             raise
         finally:
             self.run_seconds = time.perf_counter() - started
+            self._end(error)
+
+    def _end(self, error: BaseException | None) -> None:
+        """The end of a run, in this order: the observers hear it (every row reaches the disk),
+        :attr:`stepping_ended` is told, then the participants are terminated and freed. So a
+        crash or an ``exit()`` inside an FMU's terminate or free loses no row. Raises the first
+        failure of these when the run itself had none."""
+        failure: BaseException | None = None
+        for observer in self.observers:
             try:
-                self.algorithm.terminate(failed=error is not None)
+                observer.simulation_ended(error)
             except Exception as exc:
-                if error is None:
-                    error = exc
-                    raise
-            finally:
-                for observer in self.observers:
-                    observer.simulation_ended(error)
+                failure = failure or exc
+        try:
+            if self.stepping_ended is not None:
+                self.stepping_ended(error or failure)
+        except Exception as exc:
+            failure = failure or exc
+        try:
+            self.algorithm.terminate(failed=error is not None or failure is not None)
+        except Exception as exc:
+            failure = failure or exc
+        if failure is not None and error is None:
+            raise failure

@@ -11,6 +11,7 @@ fire a timeout while :func:`active` is true; code that is not under a guard is u
 
 from __future__ import annotations
 
+import ctypes
 import os
 import threading
 
@@ -63,3 +64,35 @@ def hold(error: BaseException) -> bool:
 def active() -> bool:
     """True while the main thread is inside a shielded section."""
     return _depth > 0
+
+
+# -- a stop at the next step --------------------------------------------------------------------
+#
+# Where raising an exception into the run's thread is unsafe (it runs, or is about to run, Python
+# code inside an FMU call: a PythonFMU's slave would catch it and return fmi2Fatal, or crash), the
+# run guard asks for a stop instead: the stepping loops look at the request before every macro
+# step, the Python loop here, the compiled loop through :data:`STOP_FLAG` (a C int it reads).
+
+STOP_FLAG = ctypes.c_int32(0)
+_requested: list[BaseException] = []
+
+
+def request_stop(error: BaseException) -> None:
+    """Raise ``error`` in the run's thread before its next macro step."""
+    if not _requested:
+        _requested.append(error)
+    STOP_FLAG.value = 1
+
+
+def raise_if_stop_requested() -> None:
+    """Raise the requested stop, if any (called by the stepping loops between steps)."""
+    if _requested:
+        error = _requested.pop()
+        STOP_FLAG.value = 0
+        raise error
+
+
+def clear_stop() -> None:
+    """Forget a request the run did not take up (it ended first)."""
+    _requested.clear()
+    STOP_FLAG.value = 0

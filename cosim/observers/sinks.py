@@ -58,6 +58,7 @@ class CsvSink:
         self._stream = open_new(self.path, "w", newline="")  # a link at the name is refused, not followed
         self._writer = csv.writer(self._stream, quoting=csv.QUOTE_NONNUMERIC if texts else csv.QUOTE_MINIMAL)
         self._good = 0  # the file's length after the last chunk that reached the disk whole
+        self.rows = -1  # data rows that reached the file (the header is not counted)
         self._append([columns])
 
     def _append(self, rows: list[list]) -> None:
@@ -67,6 +68,7 @@ class CsvSink:
             self._writer.writerows(rows)
             self._stream.flush()
             self._good = self._stream.tell()
+            self.rows += len(rows)  # the header row brings it to 0
         except OSError as exc:
             self._torn()
             raise ResultsWriteError(self.path, exc) from None
@@ -93,6 +95,10 @@ class CsvSink:
     def close(self) -> None:
         if not self._stream.closed:
             self._stream.close()
+
+    def on_disk(self) -> tuple[str, int] | None:
+        """``(file name, data rows in it)``, or None if the file is not there."""
+        return (self.path.name, self.rows) if self.path.is_file() else None
 
 
 PARTS_SUFFIX = ".parts"  # results.parquet.parts/: the chunks of a Parquet result until the run ends
@@ -127,6 +133,7 @@ class ParquetSink:
                        for c in columns]
         self._schema = pa.schema(list(zip(columns, self._types)))
         self._count = 0
+        self.rows = 0  # rows of the parts written whole
         self._closed = False
         self._group: list = []  # tables of the row group being collected
         self._group_rows = 0
@@ -158,6 +165,7 @@ class ParquetSink:
             tmp.unlink(missing_ok=True)
             raise ResultsWriteError(target, exc) from None
         self._count += 1
+        self.rows += table.num_rows
         self._group.append(table)
         self._group_rows += table.num_rows
         if self._group_rows >= self._group_limit:
@@ -195,6 +203,15 @@ class ParquetSink:
         self._stream_file.close()
         self._stream_path.unlink(missing_ok=True)
         merge_parquet_parts(self.path, self._schema)
+
+    def on_disk(self) -> tuple[str, int] | None:
+        """``(file name, data rows in it)``: results.parquet once closed, else its parts folder
+        (a failed merge leaves the parts); None if neither holds a row or a schema."""
+        if self.path.is_file() and not self.parts.is_dir():
+            return self.path.name, self.rows
+        if self.parts.is_dir() and self._count:
+            return self.parts.name, self.rows
+        return None
 
 
 ROW_GROUP_BYTES = 2 * 2**20  # about this many bytes (8 per value) per row group of results.parquet

@@ -38,7 +38,7 @@ class ControllerParticipant:
                                          "discrete", input_names) for s in controller.outputs}
         self.buffers = Buffers([], [])
         what = registered_name or type(controller).__name__
-        label_calls(self, name, {"setup": f"{what}.reset", "do_step": f"{what}.step"})
+        label_calls(self, name, {"setup": f"{what}.reset", "do_step": f"{what}.step"}, python=True)
 
     def expose(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
         self.buffers = Buffers(inputs, outputs)

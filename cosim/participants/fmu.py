@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
-import shutil
+import os
 import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -27,11 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from cosim.documents import scratch
 from cosim.errors import FMICallError, FMUError, TerminationRequested
-from cosim.master.calls import label_calls
+from cosim.master.calls import foreign_code_folder, label_calls
 from cosim.master.participant import Buffers, Variable
 from cosim.master.values import value_problem
 from cosim.participants import fmu_pool
+from cosim.participants.exit_hook import redirect_exits
 from cosim.participants.fmi_rules import start_phase, start_value_problem
 from cosim.participants.fmu_archive import FMUInfo, read_fmu_info, safe_extract
 from cosim.participants.fmu_exchange import Exchange, function_name
@@ -124,6 +126,24 @@ def _flat(value: Any) -> list:
     return [value]
 
 
+def _mark_embedded_python(unzip_dir: Path) -> None:
+    """Python code that runs inside this FMU's calls, where the run guard raises nothing
+    (:func:`cosim.master.calls.in_foreign_code`): its extraction folder (a PythonFMU's slave is
+    in resources/) and, once, the pythonfmu package such a slave imports."""
+    foreign_code_folder(unzip_dir)
+    if not _PYTHONFMU_MARKED:
+        import importlib.util
+
+        spec = importlib.util.find_spec("pythonfmu")
+        if spec is not None and spec.submodule_search_locations:
+            for folder in spec.submodule_search_locations:
+                foreign_code_folder(folder)
+        _PYTHONFMU_MARKED.append(True)
+
+
+_PYTHONFMU_MARKED: list[bool] = []
+
+
 class FMUParticipant:
     """An FMI 1.0 / 2.0 / 3.0 Co-Simulation FMU as a participant.
 
@@ -174,10 +194,17 @@ class FMUParticipant:
         """What each participant method calls in the FMU, as named in tracebacks and timeouts."""
         fmi = "fmi" if self.fmi_version == 1 else f"fmi{self.fmi_version}"
         real = {1: "SetReal", 2: "SetReal", 3: "SetFloat64"}[self.fmi_version]
-        return {"setup": f"{fmi}Instantiate / {'Initialize' if self.fmi_version == 1 else 'EnterInitializationMode'}",
+        v1 = self.fmi_version == 1
+        instantiate = {1: "fmiInstantiateSlave", 2: "fmi2Instantiate", 3: "fmi3InstantiateCoSimulation"}
+        return {"_load": instantiate[self.fmi_version],
+                "setup": "fmiSetReal (start values)" if v1 else
+                         f"{fmi}{'SetupExperiment / ' if self.fmi_version == 2 else ''}EnterInitializationMode",
+                "_apply_start_values": f"{fmi}Set* (start values)", "_setup_experiment": "fmi2SetupExperiment",
+                "_enter_initialization": f"{fmi}EnterInitializationMode",
                 "set_inputs": f"{fmi}{real} (inputs)", "get_outputs": f"{fmi}{real.replace('Set', 'Get')} (outputs)",
-                "start": f"{fmi}{'Initialize' if self.fmi_version == 1 else 'ExitInitializationMode'}",
-                "do_step": f"{fmi}DoStep", "terminate": f"{fmi}Terminate"}
+                "start": "fmiInitializeSlave" if v1 else f"{fmi}ExitInitializationMode",
+                "do_step": f"{fmi}DoStep", "_terminate_instance": "fmiTerminateSlave" if v1 else f"{fmi}Terminate",
+                "_free_instance": "fmiFreeSlaveInstance" if v1 else f"{fmi}FreeInstance"}
 
     def _check_interface(self) -> None:
         if not self.info.has_co_simulation:
@@ -264,20 +291,32 @@ class FMUParticipant:
             self._guard(f"fmi{self.fmi_version}Reset", self._fmu.reset)
             return
         try:
-            self._unzip_dir = Path(tempfile.mkdtemp(prefix=f"cosim-{self.name}-"))
+            self._unzip_dir = scratch.temporary_folder(f"cosim-{self.name}-")  # removed however the run ends
             safe_extract(self.path, self._unzip_dir)
         except OSError as exc:  # a full or read-only temporary folder
             raise FMUError(f"participant '{self.name}': cannot unpack {self.path.name} into "
                            f"{self._unzip_dir or tempfile.gettempdir()}: {exc.strerror or exc}") from None
-        cls = self._fmpy_class()
-        try:
-            self._fmu = cls(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
-                            modelIdentifier=self._model_identifier, instanceName=self.name)
-        except Exception as exc:
-            raise FMUError(f"participant '{self.name}': cannot load {self.path}: {exc}") from exc
+        _mark_embedded_python(self._unzip_dir)
+        self._fmu = self._load_library()
+        redirect_exits(self._fmu.dll, self.name)  # an exit() inside the FMU never looks like success
         self._instantiate()
         self._instantiated = True
         fmu_pool.note_loaded()
+
+    def _load_library(self):
+        """fmpy's FMU object over the extracted binary. fmpy changes the working folder to the
+        binary's while it loads it, and does not change it back when the load fails: it is
+        restored here, whatever happens (else relative paths, results included, would point
+        into the extraction folder, which is removed next)."""
+        cls = self._fmpy_class()
+        cwd = os.getcwd()
+        try:
+            return cls(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
+                       modelIdentifier=self._model_identifier, instanceName=self.name)
+        except Exception as exc:
+            raise FMUError(f"participant '{self.name}': cannot load {self.path}: {exc}") from exc
+        finally:
+            os.chdir(cwd)
 
     def setup(self, start_time: float, stop_time: float | None) -> None:
         self._load()
@@ -288,16 +327,25 @@ class FMUParticipant:
             self._apply_start_values("initialization")
             self._start_stop = (start_time, stop_time)  # FMI 1.0 initialises in one call, at start()
         elif self.fmi_version == 2:
-            self._guard("fmi2SetupExperiment", fmu.setupExperiment, self.tolerance, start_time, stop_time)
+            self._setup_experiment(start_time, stop_time)
             self._apply_start_values("instantiated")
-            self._guard("fmi2EnterInitializationMode", fmu.enterInitializationMode)
+            self._enter_initialization(start_time, stop_time)
             self._apply_start_values("initialization")
         else:
             self._apply_start_values("instantiated")
-            self._guard("fmi3EnterInitializationMode", fmu.enterInitializationMode, self.tolerance, start_time,
-                        stop_time)
+            self._enter_initialization(start_time, stop_time)
             self._apply_start_values("initialization")
         self._bind_raw_functions()
+
+    def _setup_experiment(self, start_time: float, stop_time: float | None) -> None:
+        self._guard("fmi2SetupExperiment", self._fmu.setupExperiment, self.tolerance, start_time, stop_time)
+
+    def _enter_initialization(self, start_time: float, stop_time: float | None) -> None:
+        if self.fmi_version == 2:
+            self._guard("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+        else:
+            self._guard("fmi3EnterInitializationMode", self._fmu.enterInitializationMode, self.tolerance,
+                        start_time, stop_time)
 
     def _logging_categories(self) -> tuple[bool, list[str] | None]:
         """loggingOn and the categories to enable: all when asked, else only warnings/errors.
@@ -568,12 +616,26 @@ class FMUParticipant:
         """Remove the extraction folder without calling into the FMU (a hard stop: the FMU may
         be stuck in a call, and the process ends next), and those of the process' FMU pool."""
         if self._unzip_dir is not None:
-            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            foreign_code_folder(self._unzip_dir, inside=False)
+            scratch.remove(self._unzip_dir)
         fmu_pool.discard_files()
 
     def abandon(self) -> None:
         """The run failed: free this instance at terminate instead of keeping it for reuse."""
         self._failed = True
+
+    def _terminate_instance(self, fmu) -> None:
+        try:
+            fmu.terminate()
+        except Exception as exc:  # already failed: keep the first error
+            self._failed = True
+            log.debug("participant %s: terminate failed: %s", self.name, exc)
+
+    def _free_instance(self, fmu) -> None:
+        try:
+            fmu.freeInstance()
+        except Exception as exc:
+            log.debug("participant %s: freeInstance failed: %s", self.name, exc)
 
     def terminate(self) -> None:
         fmu, self._fmu = self._fmu, None
@@ -581,23 +643,17 @@ class FMUParticipant:
         try:
             if fmu is not None and self._instantiated:
                 if self._initialized:
-                    try:
-                        fmu.terminate()
-                    except Exception as exc:  # already failed: keep the first error
-                        self._failed = True
-                        log.debug("participant %s: terminate failed: %s", self.name, exc)
+                    self._terminate_instance(fmu)
                 if not self._failed and self._unzip_dir is not None and self.fmi_version > 1:
                     keep = fmu_pool.PooledFMU(fmu, self._unzip_dir, self._keepalive)
                     pooled = fmu_pool.release(self._pool_key, self.name, keep)
                 if not pooled:
-                    try:
-                        fmu.freeInstance()
-                    except Exception as exc:
-                        log.debug("participant %s: freeInstance failed: %s", self.name, exc)
+                    self._free_instance(fmu)
         finally:
             if FMI2_COLLECTORS.get(self.name) is self._log:
                 del FMI2_COLLECTORS[self.name]
             self._instantiated = self._initialized = False
             if self._unzip_dir is not None and not pooled:
-                shutil.rmtree(self._unzip_dir, ignore_errors=True)
+                foreign_code_folder(self._unzip_dir, inside=False)
+                scratch.remove(self._unzip_dir)
             self._unzip_dir = None

@@ -175,24 +175,35 @@ def binary_problems(path: Path, fmi_version: int, identifiers: dict[str, str | N
     no modelIdentifier, or no shared library under binaries/<this platform>/."""
     import fmpy
 
-    with zipfile.ZipFile(path) as archive:
-        names = set(archive.namelist())
+    from cosim.participants.binary_format import HEADER_BYTES, load_problem
+
     suffix = fmpy.sharedLibraryExtension
     folders = platform_folders(fmi_version)
     problems = {}
-    for interface, identifier in identifiers.items():
-        if not identifier:
-            problems[interface] = f"its {interface} element has no modelIdentifier"
-            continue
-        wanted = [f"binaries/{folder}/{identifier}{suffix}" for folder in folders]
-        if not any(w in names for w in wanted):
-            present = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
-            sources = "; it has sources/: 'fmpy compile' builds the binary" if any(
-                n.startswith("sources/") for n in names) else ""
-            has = f"binaries for {', '.join(present)} only" if present else "no binaries"
-            problems[interface] = (f"no {interface} binary for this platform: {wanted[0]} is missing (the FMU has "
-                                   f"{has}){sources}")
+    with zipfile.ZipFile(path) as archive:
+        names = set(archive.namelist())
+        for interface, identifier in identifiers.items():
+            if not identifier:
+                problems[interface] = f"its {interface} element has no modelIdentifier"
+                continue
+            wanted = [f"binaries/{folder}/{identifier}{suffix}" for folder in folders]
+            present = [w for w in wanted if w in names]
+            if not present:
+                problems[interface] = _missing_binary(interface, wanted[0], names)
+                continue
+            with archive.open(present[0]) as binary:
+                problem = load_problem(binary.read(HEADER_BYTES), present[0].split("/")[1])
+            if problem:
+                problems[interface] = f"{present[0]} {problem}"
     return problems
+
+
+def _missing_binary(interface: str, wanted: str, names: set[str]) -> str:
+    present = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+    sources = "; it has sources/: 'fmpy compile' builds the binary" if any(
+        n.startswith("sources/") for n in names) else ""
+    has = f"binaries for {', '.join(present)} only" if present else "no binaries"
+    return f"no {interface} binary for this platform: {wanted} is missing (the FMU has {has}){sources}"
 
 
 def _parse_start(text, fmi_type: str, is_array: bool):

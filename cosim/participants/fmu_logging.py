@@ -11,6 +11,8 @@ from __future__ import annotations
 import logging
 from collections import deque
 
+from cosim.master.calls import callback
+
 log = logging.getLogger("cosim.participants.fmu")
 
 _STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -31,6 +33,7 @@ FMI2_COLLECTORS: dict[str, LogCollector] = {}
 _FMI2_LOGGER = None
 
 
+@callback
 def _fmi2_dispatch(env, instance, status, category, message) -> None:
     name = (instance or b"").decode("utf-8", "replace")
     collector = FMI2_COLLECTORS.get(name)
@@ -58,6 +61,7 @@ class LogCollector:
         self.error_count = 0  # messages with status Error or Fatal so far
         self.logger = log.getChild(name)
 
+    @callback  # called from inside the FMU's calls: the run guard raises nothing here
     def __call__(self, status: int, category: bytes | None, message: bytes | None) -> None:
         text = (message or b"").decode("utf-8", "replace")
         cat = (category or b"").decode("utf-8", "replace")

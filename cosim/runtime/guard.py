@@ -34,9 +34,10 @@ import threading
 import time
 from collections.abc import Callable
 
+from cosim.documents import scratch
 from cosim.errors import RunInterrupted, RunTimeout
-from cosim.master import shield
-from cosim.master.calls import call_in_progress
+from cosim.master import exits, shield
+from cosim.master.calls import call_in_progress, in_foreign_code, in_python_participant
 
 _HANDLED_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
 
@@ -48,16 +49,20 @@ def _raise_in_thread(thread_id: int, exception: type[BaseException] | None) -> N
 
 
 def _interrupted(signum: int, frame) -> None:
+    """SIGTERM and SIGHUP: RunInterrupted, held inside a shielded section; while Python code runs
+    inside an FMU call (a PythonFMU's slave, which would catch it), before the next step."""
     name = signal.Signals(signum).name
     error = RunInterrupted(name, 128 + signum)
-    if not shield.hold(error):  # inside a shielded section it is raised when the section ends
+    if in_foreign_code(frame):
+        shield.request_stop(error)
+    elif not shield.hold(error):  # inside a shielded section it is raised when the section ends
         raise error
 
 
 def _keyboard_interrupt(signum: int, frame) -> None:
-    """SIGINT as Python's default handler, but held inside a shielded section."""
-    if not shield.hold(KeyboardInterrupt()):
-        raise KeyboardInterrupt
+    """SIGINT as Python's default handler (a KeyboardInterrupt: RunInterrupted is one), but held
+    as :func:`_interrupted` holds the others."""
+    _interrupted(signum, frame)
 
 
 class InterruptOnSignals:
@@ -83,9 +88,13 @@ class RunGuard:
     def __init__(self, run_timeout: float | None, call_timeout: float | None,
                  progress: Callable[[], tuple[int, float]],
                  hard_stop: Callable[[str, BaseException], None] | None = None,
-                 grace: float = 2.0, poll: float = 0.05, report: Callable[..., None] | None = None):
+                 grace: float = 2.0, poll: float = 0.05, report: Callable[..., None] | None = None,
+                 started: float | None = None, phase: str | None = None, stepping: bool = False):
         self.run_timeout = run_timeout
         self.call_timeout = call_timeout
+        self.started = started  # time.monotonic() the run's timeout counts from (default: entering)
+        self.phase = phase  # what the guarded block does, if not the stepping: said in a timeout
+        self.stepping = stepping  # the block steps a run: a timeout may wait for the next step (shield)
         self.progress = progress
         self.hard_stop = hard_stop
         self.report = report  # called every poll with step, time, participant, call (cosim run --isolate)
@@ -94,6 +103,7 @@ class RunGuard:
         if report is not None:
             self.poll = min(self.poll, 0.01)  # the record a crash report relies on: at most 10 ms old
         self.fired: BaseException | None = None  # the RunTimeout / RunInterrupted of this run
+        self._undelivered: type[BaseException] | None = None  # fired inside an FMU call: raised once it returns
         self._acknowledged = threading.Event()
         self._stopped = threading.Event()
         self._lock = threading.Lock()
@@ -108,7 +118,7 @@ class RunGuard:
 
     def __enter__(self) -> RunGuard:
         self._target_id = threading.get_ident()
-        self._started = time.monotonic()
+        self._started = self.started if self.started is not None else time.monotonic()
         if self._target_id == self._main_id:  # signals reach the main thread only
             self._install_signals()
         if self.run_timeout or self.call_timeout or self._wakeup is not None or self.report is not None:
@@ -116,7 +126,7 @@ class RunGuard:
             self._thread.start()
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, exc_type, exc, traceback) -> None:
         with self._lock:
             self._stopped.set()
             if self.fired is not None and not self._acknowledged.is_set() and self._target_id is not None:
@@ -124,10 +134,22 @@ class RunGuard:
         if self._thread is not None:
             self._thread.join()
         self._restore_signals()
+        shield.clear_stop()
+        fired = self.fired
+        if exc is not None and exc is not fired and (isinstance(exc, RunTimeout) and isinstance(fired, RunTimeout)
+                                                     or isinstance(exc, KeyboardInterrupt)
+                                                     and isinstance(fired, RunInterrupted)):
+            raise fired.with_traceback(traceback) from None  # the bare class raised in the thread: say it all
 
     def acknowledge(self) -> None:
         """The run's thread handles the timeout or interrupt itself: no hard stop."""
         self._acknowledged.set()
+
+    def set_limits(self, run_timeout: float | None, call_timeout: float | None) -> None:
+        """Change the limits of a guard that runs (the run file's, once it is read)."""
+        self.run_timeout, self.call_timeout = run_timeout, call_timeout
+        if call_timeout is not None:
+            self.poll = min(self.poll, call_timeout / 10)
 
     # -- signals -------------------------------------------------------------------------------
 
@@ -167,9 +189,26 @@ class RunGuard:
 
     # -- the watching thread -------------------------------------------------------------------
 
-    def _in_progress(self) -> tuple[str, str] | None:
+    def _in_progress(self) -> tuple[tuple[str, str] | None, str]:
+        """The labelled call in progress, and how the run's thread may be interrupted now:
+        ``"raise"`` (an asynchronous exception: it runs Python code of cosim's or a controller's),
+        ``"step"`` (at the next step: it may be in, or about to enter, an FMU call, where an FMU
+        that embeds Python would catch the exception) or ``"wait"`` (Python inside an FMU call,
+        outside a stepping loop: raised once the call has returned)."""
         frame = sys._current_frames().get(self._target_id)
-        return call_in_progress(frame)
+        if self.stepping and not in_python_participant(frame):
+            how = "step"
+        else:
+            how = "wait" if in_foreign_code(frame) else "raise"
+        return call_in_progress(frame), how
+
+    def _deliver(self, how: str) -> None:
+        """Raise the timeout that waited for an FMU's embedded Python to return, once it has."""
+        if self._undelivered is not None and how == "raise":
+            pending, self._undelivered = self._undelivered, None
+            with self._lock:
+                if not self._stopped.is_set():
+                    _raise_in_thread(self._target_id, pending)
 
     def _watch(self) -> None:
         deadline_at: float | None = None  # when the fired exception must have been taken up
@@ -177,7 +216,8 @@ class RunGuard:
         while not self._stopped.wait(self.poll):
             now = time.monotonic()
             signum = self._received_signal()
-            in_progress = self._in_progress()
+            in_progress, how = self._in_progress()
+            self._deliver(how)
             step, t = self.progress()
             if self.report is not None:
                 participant, call = in_progress or (None, None)
@@ -191,26 +231,55 @@ class RunGuard:
                 call_key, call_since = key, now
             if self.fired is None and not shield.active():  # never cut a chunk of results in half
                 if self.run_timeout and now - self._started > self.run_timeout:
-                    self._fire(RunTimeout("run", self.run_timeout, *(in_progress or (None, None)), t))
+                    self._fire(RunTimeout("run", self.run_timeout, *(in_progress or (None, None)), t, self.phase),
+                               how)
                     deadline_at = now + self.grace
                 elif self.call_timeout and in_progress is not None and now - call_since > self.call_timeout:
-                    self._fire(RunTimeout("call", self.call_timeout, in_progress[0], in_progress[1], t))
+                    self._fire(RunTimeout("call", self.call_timeout, in_progress[0], in_progress[1], t, self.phase),
+                               how)
                     deadline_at = now + self.grace
             if deadline_at is not None and now >= deadline_at and not self._acknowledged.is_set():
                 self._hard_stop()
                 return
 
-    def _fire(self, error: RunTimeout) -> None:
+    def _fire(self, error: RunTimeout, how: str = "raise") -> None:
+        """Raise the timeout in the run's thread as :meth:`_in_progress` says it may be; the
+        hard stop follows after the grace if the thread does not take it up."""
         with self._lock:
             if self._stopped.is_set():
                 return
             self.fired = error
-            _raise_in_thread(self._target_id, RunTimeout)
+            if how == "step":
+                shield.request_stop(error)
+            elif how == "wait":
+                self._undelivered = RunTimeout
+            else:
+                _raise_in_thread(self._target_id, RunTimeout)
 
     def _hard_stop(self) -> None:
+        exits.ending.acquire()  # one ending per process: an FMU's exit() may be ending it already
         error = self.fired
         status = "timeout" if isinstance(error, RunTimeout) else "interrupted"
         if self.hard_stop is not None:
             self.hard_stop(status, error)
         code = error.exit_code if isinstance(error, RunInterrupted) else 1
+        scratch.remove_all()  # os._exit runs no atexit: the temporary folders go now (an SSP's, an FMU's)
         os._exit(code)
+
+
+def preparation_guard(run_timeout: float | None = None, call_timeout: float | None = None,
+                      started: float | None = None, phase: str = "preparing the run",
+                      discard: Callable[[], None] | None = None) -> RunGuard:
+    """A guard for the work around a run, not its stepping: reading the run file and the FMUs'
+    model descriptions, building the participants, ``cosim check``'s initialisation. A timeout
+    is raised as :class:`~cosim.errors.RunTimeout` naming ``phase``; stuck in C past the grace,
+    the guard calls ``discard`` (extraction folders), says so and ends the process (exit 1)."""
+    def hard_stop(status: str, error: BaseException) -> None:
+        if discard is not None:
+            try:
+                discard()
+            except Exception:  # noqa: BLE001 - the process ends next
+                pass
+        print(f"cosim: {error}: the call did not return, so the process ends here", file=sys.stderr, flush=True)
+
+    return RunGuard(run_timeout, call_timeout, lambda: (0, None), hard_stop, started=started, phase=phase)

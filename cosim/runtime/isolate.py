@@ -21,10 +21,10 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
+from cosim.documents import scratch
 from cosim.documents.outputs import replace_text
 from cosim.errors import ResultsWriteError
 
@@ -51,6 +51,14 @@ class ProgressReporter:
 
     def step_done(self, step: int) -> None:
         self._steps[0] = step
+
+    @property
+    def counter_address(self) -> int:
+        """The address of the completed-steps counter (the compiled loop stores into it after
+        every step: exact, also between two chunks)."""
+        import ctypes
+
+        return ctypes.addressof(ctypes.c_int64.from_buffer(self._map, RECORD_BYTES))
 
     def __call__(self, **fields: Any) -> None:
         self.fields.update(fields)
@@ -129,11 +137,12 @@ def how_it_ended(returncode: int) -> tuple[str, dict[str, Any]]:
 
 def run_isolated(argv: list[str]) -> int:
     """Run ``cosim run`` with ``argv`` (without ``--isolate``) in a child; report a crash."""
-    with tempfile.TemporaryDirectory(prefix="cosim-isolate-") as folder:
+    with scratch.temporary("cosim-isolate-") as folder:
         progress_file, fault_file = Path(folder) / "progress.json", Path(folder) / "fault.txt"
         env = {**os.environ, PROGRESS_ENV: str(progress_file), FAULT_ENV: str(fault_file)}
         child = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", *argv], env=env)
         returncode = _wait(child)
+        scratch.sweep_stale()  # the folders of a child that crashed (its pid is gone)
         progress = _read_progress(progress_file)
         dump = fault_file.read_text(errors="replace") if fault_file.exists() else ""
     out = progress.get("out")
@@ -163,30 +172,38 @@ def _wait(child: subprocess.Popen) -> int:
 
 
 def _report_crash(returncode: int, progress: dict[str, Any], dump: str, out: Path | None) -> int:
-    phrase, record = how_it_ended(returncode)
+    from cosim.runtime.crash import crash_record, in_participant, position
+
+    phrase, how = how_it_ended(returncode)
     participant, call = _call_in_dump(dump) or (progress.get("participant"), progress.get("call"))
     done = progress.get("steps_done")
-    time = None
-    if done is not None and progress.get("start") is not None and progress.get("step_size"):
-        time = progress["start"] + done * progress["step_size"]  # the start of the step in progress
-    record.update(participant=participant, function=call, steps_completed=done, time=time)
-    where = ""
-    if participant:
-        where = f" in participant '{participant}'" + (f", {call}" if call else "")
-    if done is None:
-        steps = " before its first step"
-    else:
-        steps = f" in step {done + 1} of {progress.get('total', '?')}" + (f" (from t = {time:g} s)" if time is not None
-                                                                          else "")
+    phase = _phase(out)
+    start, step = progress.get("start"), progress.get("step_size")
+    time = start + done * step if done is not None and start is not None and step else None
+    steps, time = position(done, progress.get("total"), time, phase)
+    record = crash_record(participant, call, done, time, **how)
     kept = ""
     if out is not None:
-        kept = f"; results so far in {out}"
+        kept = f"; results so far in {out}" if phase != "terminate" else f"; every row is in {out}"
         _complete_run_json(out, record, dump)
         _merge_parquet_parts(out)
-    print(f"cosim run: the run's process {phrase}{where}{steps}, before the run ended{kept}", file=sys.stderr)
+    ended = "before the run ended" if phase != "terminate" else "while the participants were terminated"
+    print(f"cosim run: the run's process {phrase}{in_participant(participant, call)}{steps}, {ended}{kept}",
+          file=sys.stderr)
     if dump and participant is None:
         print(dump.rstrip(), file=sys.stderr)
     return 1
+
+
+def _phase(out: Path | None) -> str | None:
+    """run.json's ``phase`` of a run that did not end itself (``"terminate"``: every step done and
+    every row on disk, the participants were being terminated and freed)."""
+    if out is None:
+        return None
+    try:
+        return json.loads((out / "run.json").read_text()).get("phase")
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 def _complete_run_json(out: Path, record: dict[str, Any], dump: str) -> None:
@@ -197,7 +214,8 @@ def _complete_run_json(out: Path, record: dict[str, Any], dump: str) -> None:
         metadata = {}
     if metadata.get("status") not in (None, "running"):
         return
-    metadata.update(status="crashed", crash=record)
+    metadata.update(status="crashed", crash=record, results_complete=metadata.get("phase") == "terminate")
+    metadata.setdefault("steps_completed", record.get("steps_completed"))
     if dump:
         metadata["crash"]["fault_dump"] = dump.strip().splitlines()[-40:]
     try:  # as read: strict JSON; never through a link at run.json or run.json.tmp

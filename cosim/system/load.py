@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+from cosim.description import RunSpec
 from cosim.errors import ConfigError, Problem
 from cosim.scenario import load_run
 from cosim.ssp import load_ssp_run
@@ -39,6 +40,12 @@ def load_system(path, overrides=None) -> System:
 
 def load_run_system(path, overrides=None, step=None, stop=None, algorithm=None) -> System:
     """Build the system of a run file or an .ssp, with optional step, stop time and ordering."""
+    return build_system(load_run_spec(path, overrides, step, stop, algorithm))
+
+
+def load_run_spec(path, overrides=None, step=None, stop=None, algorithm=None) -> RunSpec:
+    """The checked run description of a run file or an .ssp (optional step, stop time and
+    ordering, overrides applied), before any FMU is loaded: what :func:`load_run_system` builds."""
     if is_ssp(path):
         spec = load_ssp_run(Path(path), step=step, stop=stop, algorithm=algorithm)
     else:
@@ -50,4 +57,4 @@ def load_run_system(path, overrides=None, step=None, stop=None, algorithm=None) 
             spec = replace(spec, algorithm=algorithm)
     if overrides:
         spec = apply_overrides(spec, overrides)
-    return build_system(spec)
+    return spec

@@ -31,7 +31,6 @@ import logging
 import multiprocessing
 import os
 import pickle
-import tempfile
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -40,6 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.documents import scratch
 from cosim.validate.suite import RunTask
 
 
@@ -99,22 +99,28 @@ def execute_task(task: RunTask, relocate: dict[str, str] | None = None, results_
     outcome so far (status ``timeout``, the rows recorded) is written to this worker's mailbox
     first, where the suite's process finds it (:func:`run_local`).
     """
+    from cosim.errors import RunTimeout
     from cosim.participants import fmu_pool
     from cosim.runner import run_system
+    from cosim.runtime.guard import preparation_guard
     from cosim.system import build_system
     from cosim.validate.suite import apply_variant, parsed_run
 
     fmu_pool.enable(os.environ.get("COSIM_FMU_REUSE", "1") != "0")
     worker = f"{os.uname().nodename}:{os.getpid()}"
+    started = time.monotonic()  # the run's timeout counts loading its FMUs too
     try:
         spec = apply_variant(parsed_run(task.run_text, task.run_file), task)
         if relocate:
             from cosim.validate.transfer import relocated
 
             spec = relocated(spec, relocate)
-        system = build_system(spec)
-        result = run_system(system, None, overrides=task.overrides,
+        with preparation_guard(task.limits.run_timeout, task.limits.call_timeout, started, "loading the run's FMUs"):
+            system = build_system(spec)
+        result = run_system(system, None, overrides=task.overrides, started=started,
                             last_words=lambda r: _leave_last_words(task, _outcome(task, r, worker)))
+    except RunTimeout as exc:
+        return RunOutcome(task.digest, task.label, "timeout", {"type": "RunTimeout", "message": str(exc)}, worker=worker)
     except Exception as exc:  # noqa: BLE001 - any error of one run is that run's verdict, not the suite's
         return RunOutcome(task.digest, task.label, "failed", {"type": type(exc).__name__, "message": str(exc)},
                           worker=worker)
@@ -263,8 +269,7 @@ class LocalWorkers:
 
     def __init__(self, workers: int, warm: tuple[str, ...] = ()):
         self.workers, self.warm = workers, warm
-        self._folder = tempfile.TemporaryDirectory(prefix="cosim-workers-")
-        self.mailbox = Path(self._folder.name)
+        self.mailbox = scratch.temporary_folder("cosim-workers-")
         self.executor = self.new_pool()
         for _ in range(workers):  # one submission per worker starts every process now
             self.executor.submit(_warm_up)
@@ -278,7 +283,8 @@ class LocalWorkers:
         if kill:
             _kill_workers(self.mailbox)
         self.executor.shutdown(wait=True, cancel_futures=True)
-        self._folder.cleanup()
+        scratch.remove(self.mailbox)
+        scratch.sweep_stale()  # the FMU folders of workers that were killed or crashed (their pids are gone)
 
     def __enter__(self) -> LocalWorkers:
         return self

@@ -46,7 +46,7 @@
 #define CL_EXPORT __attribute__((visibility("default")))
 #endif
 
-#define CL_ABI_VERSION 3
+#define CL_ABI_VERSION 4
 
 /* The C type of a group's buffer. */
 enum { CL_F64, CL_F32, CL_I8, CL_U8, CL_I16, CL_U16, CL_I32, CL_U32, CL_I64, CL_U64, CL_BOOL8, CL_BOOL32 };
@@ -62,7 +62,8 @@ enum {
     CL_DISCARD = 6,         /* fmi2DoStep returned Discard (resume: stage 2) */
     CL_TERMINATE = 7,       /* fmi3DoStep set terminateSimulation (resume: stage 2) */
     CL_STEP_UNRECORDED = 8, /* step k ended after a termination request: Python decides its row */
-    CL_OVERRUN = 9          /* a getter wrote past its buffer (unit, group) */
+    CL_OVERRUN = 9,         /* a getter wrote past its buffer (unit, group) */
+    CL_STOP = 10            /* the run guard asked for a stop before step k (Python raises it) */
 };
 
 enum { CL_CALL_NONE = 0, CL_CALL_SET = 1, CL_CALL_DO_STEP = 2, CL_CALL_GET = 3 };
@@ -156,6 +157,11 @@ typedef struct {
     int32_t unit, call, group, status;
     /* what runs now (read by the run guard's thread while a call hangs) */
     volatile int32_t current_unit, current_call;
+    /* NULL, or where the completed steps are stored after every step (the progress record of
+     * cosim run --isolate, which must be exact when the process dies in the next step) */
+    int64_t *progress;
+    /* NULL, or a flag the run guard sets to stop the loop before its next step (cosim/master/shield.py) */
+    const int32_t *stop;
 } cl_loop;
 
 CL_EXPORT int cosim_loop_abi_version(void) { return CL_ABI_VERSION; }
@@ -411,6 +417,7 @@ static int run(cl_loop *L) {
         const int64_t k = L->k;
         const double t = time_of(L, k);
         if (L->pos == 0 && L->stage == 0) {
+            if (L->stop != NULL && *(const volatile int32_t *)L->stop) return CL_STOP;
             if (L->fill >= L->chunk_rows) return CL_CHUNK_FULL;
             apply(L->snapshot, L->n_snapshot);
         }
@@ -444,6 +451,7 @@ static int run(cl_loop *L) {
         if (L->terminated) return CL_STEP_UNRECORDED;
         record(L, time_of(L, k + 1));
         L->k = k + 1;
+        if (L->progress != NULL) *(volatile int64_t *)L->progress = k + 1;
     }
     return CL_DONE;
 }

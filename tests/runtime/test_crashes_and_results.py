@@ -28,27 +28,28 @@ def fault_run(tmp_path, fmu, fault: str, at: float = 10.0, formats: str = "[csv]
 
 
 @pytest.mark.parametrize("fault, phrase", [
-    ("segfault_at", "was killed by SIGSEGV (segmentation fault) in participant 'f', fmi2DoStep"),
-    ("abort_at", "was killed by SIGABRT (aborted) in participant 'f', fmi2DoStep"),
-    ("exit_at", "exited with code 3"),
+    ("segfault_at", "cosim run: the run's process was killed by SIGSEGV (segmentation fault) in participant 'f', "
+                    "fmi2DoStep"),
+    ("abort_at", "cosim run: the run's process was killed by SIGABRT (aborted) in participant 'f', fmi2DoStep"),
+    ("exit_at", "cosim: participant 'f' called exit(3) inside fmi2DoStep"),  # the child says it itself
 ])
 def test_isolate_reports_how_the_process_died_and_keeps_the_rows(test_fmus, tmp_path, fault, phrase):
     out = tmp_path / "out"
     done = run("run", str(fault_run(tmp_path, test_fmus["Faulty"], fault, formats="[csv, parquet]")),
                "--out", str(out), "-q", "--isolate")
     assert done.returncode == 1
-    assert f"cosim run: the run's process {phrase}" in done.stderr
+    assert phrase in done.stderr
     assert "in step 1000 of 2000 (from t = 9.99 s), before the run ended" in done.stderr
     meta = run_json(out)
     assert meta["status"] == "crashed"
     crash = meta["crash"]
     assert crash["steps_completed"] == 999 and crash["time"] == pytest.approx(9.99)
+    assert (crash["participant"], crash["function"]) == ("f", "fmi2DoStep")
     if fault != "exit_at":
-        assert (crash["participant"], crash["function"]) == ("f", "fmi2DoStep")
         assert crash["signal"] == {"segfault_at": "SIGSEGV", "abort_at": "SIGABRT"}[fault]
         assert any("fmi2DoStep of participant 'f'" in line for line in crash["fault_dump"])
     else:
-        assert crash["exit_code"] == 3
+        assert (crash["exit_function"], crash["exit_status"]) == ("exit", 3)
     # Chunks of 500 rows reach the disk as they fill: rows 0..999 are there (the last partial chunk
     # of a killed process is not); the Parquet parts are merged by the parent.
     csv = pd.read_csv(out / "results.csv")
@@ -126,6 +127,58 @@ def test_a_full_disk_fails_the_run_cleanly_and_leaves_no_torn_line(built_fmus, t
     assert rows % 500 == 0 and 0 < rows < 20001  # whole chunks only, and the run did not end
     assert (out / "results.csv").stat().st_size <= FILE_LIMIT
     assert not list(out.glob("*.tmp"))
+
+
+def test_after_a_full_disk_run_json_counts_what_reached_each_file(built_fmus, tmp_path):
+    """CSV and Parquet filled to different points (the CSV file outgrows the limit first; the Parquet
+    chunks are files of their own, whose merge then fails): run.json lists the files that are there
+    and the rows each holds, never more than the disk has."""
+    out = tmp_path / "out"
+    path = tmp_path / "run.yaml"
+    path.write_text(f"time: {{start: 0, stop: 200, step: 0.01}}\noutput: {{format: [csv, parquet]}}\nparticipants:\n"
+                    f"  plant: {{fmu: '{built_fmus['VehicleLongitudinal']}', parameters: {{u: 0.1}}}}\n")
+    done = subprocess.run(command("run", str(path), "--out", str(out), "-q"), capture_output=True, text=True,
+                          cwd=ROOT, preexec_fn=_limit_file_size, timeout=120)
+    assert done.returncode == 1
+    meta = run_json(out)
+    csv_rows = len(pd.read_csv(out / "results.csv"))
+    on_disk = {"results.csv": csv_rows}
+    parts = out / "results.parquet.parts"
+    if parts.is_dir():
+        on_disk["results.parquet.parts"] = len(pd.read_parquet(parts))
+    else:
+        on_disk["results.parquet"] = len(pd.read_parquet(out / "results.parquet"))
+    assert meta["results"] == list(on_disk)  # only files that exist
+    assert meta["rows_recorded"] == min(on_disk.values()) == csv_rows
+    assert meta["rows_in_files"] == on_disk and len(set(on_disk.values())) == 2
+    assert meta["steps_completed"] >= max(on_disk.values()) - 1 and not meta["results_complete"]
+
+
+def test_a_terminal_that_cannot_show_a_name_gets_escapes_not_a_traceback(built_fmus, tmp_path):
+    """PYTHONIOENCODING=ascii: the summary line (stdout) of a run named in Swedish, and an error line
+    (stderr) naming a unicode path, are printed with escapes; the exit codes say what happened."""
+    import os
+
+    path = tmp_path / "lång.yaml"
+    path.write_text(f"name: lång-körning\ntime: {{stop: 1, step: 0.1}}\nparticipants:\n"
+                    f"  plant: {{fmu: '{built_fmus['VehicleLongitudinal']}'}}\n")
+    env = {**os.environ, "PYTHONIOENCODING": "ascii"}
+    done = run("run", str(path), "--out", str(tmp_path / "out"), env=env)
+    assert done.returncode == 0, done.stderr
+    assert "l\\xe5ng-k\\xf6rning: 10 steps" in done.stdout and "Traceback" not in done.stderr
+    missing = run("run", str(tmp_path / "saknas-ö.yaml"), env=env)
+    assert missing.returncode == 1 and "saknas-\\xf6.yaml" in missing.stderr and "Traceback" not in missing.stderr
+
+
+def test_too_little_memory_is_one_line(tmp_path):
+    """``ulimit -v 150000``: numpy cannot even be imported; one line, exit code 1."""
+    def limit_memory():
+        resource.setrlimit(resource.RLIMIT_AS, (150_000 * 1024, 150_000 * 1024))
+
+    done = subprocess.run(command("run", str(ROOT / "scenarios" / "demo_pi_speed.yaml"), "--out", str(tmp_path / "o")),
+                          capture_output=True, text=True, cwd=ROOT, preexec_fn=limit_memory, timeout=120)
+    assert done.returncode == 1
+    assert done.stderr == "cosim run: error: out of memory (the address-space limit, ulimit -v, is 150000 kB)\n"
 
 
 @pytest.mark.parametrize("kind", ["a file", "under a file"])

@@ -49,7 +49,9 @@ def test_hangs_and_crashes_are_that_run_s_error_and_the_suite_goes_on(test_fmus,
         "RunTimeout: timeout: the run took longer than 3 s; in progress: participant 'f', fmi2DoStep at t = 0.49 s")
     assert "the worker process died during the run (killed by SIGSEGV (segmentation fault))" in \
         verdicts["fault=segv"].message
-    assert "the worker process died during the run (exit code 3)" in verdicts["fault=exit"].message
+    # exit() inside the FMU: the worker's own report, the call and time named (not found by a rerun)
+    assert verdicts["fault=exit"].message == "ParticipantExited: participant 'f' called exit(3) inside fmi2DoStep " \
+                                             "at t = 0.49 s"
     assert (tmp_path / "out" / "junit.xml").exists()
     hang = next(t for t in result.suite.runs if t.label == "fault=hang")
     rows = pd.read_parquet(tmp_path / "out" / "runs" / hang.digest / "results.parquet")

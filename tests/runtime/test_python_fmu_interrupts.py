@@ -1,0 +1,81 @@
+"""Timeouts and signals while Python code runs inside an FMU call (a PythonFMU's doStep).
+
+An exception raised in the run's thread while it executes the FMU's embedded Python is caught by
+the FMU's C wrapper (fmi2Fatal) and may crash the process. The run guard raises nothing there: it
+stops the run before its next step, or, if the call never returns, ends the process from outside
+as for C code; the status is ``timeout`` or ``interrupted`` whatever the FMU does.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import textwrap
+import time
+
+import pytest
+from cosim_process import run, run_json, running, start, wait_for
+from project import TEST_FMU_SOURCES, require_module
+
+
+@pytest.fixture(scope="module")
+def busy_car(tmp_path_factory):
+    require_module("pythonfmu", "builds the PythonFMU of these tests")
+    from pythonfmu.builder import FmuBuilder
+
+    return FmuBuilder.build_FMU(TEST_FMU_SOURCES / "BusyCar.py", dest=tmp_path_factory.mktemp("busy-car"))
+
+
+def busy_run(tmp_path, fmu, extra: str = "", hang_at: float = 1e300) -> str:
+    path = tmp_path / "busy.yaml"
+    path.write_text(textwrap.dedent(f"""\
+        kind: run
+        name: busy
+        time: {{start: 0, stop: 100, step: 0.1}}
+        participants:
+          car: {{fmu: "{fmu}", parameters: {{busy: 0.05, hang_at: {hang_at}}}}}
+          road: {{source: {{u: {{profile: constant, value: 0.1}}}}}}
+        connections:
+          - {{from: road.u, to: car.u}}
+        record: [car.v]
+        """) + extra)
+    return str(path)
+
+
+@pytest.mark.parametrize("loop", ["auto", "python"])
+@pytest.mark.parametrize("option", [("--timeout", "2"), ("--call-timeout", "0.02")])
+def test_a_timeout_inside_a_python_fmu_is_a_timeout(busy_car, tmp_path, loop, option):
+    out = tmp_path / "out"
+    done = run("run", busy_run(tmp_path, busy_car), "--out", str(out), "-q", *option,
+               env={**os.environ, "COSIM_LOOP": loop})
+    assert done.returncode == 1, done.stderr  # never a segfault
+    assert "fmi2Fatal" not in done.stderr
+    meta = run_json(out)
+    assert meta["status"] == "timeout" and meta["error"]["type"] == "RunTimeout"
+    assert meta["error"]["participant"] == "car"
+    assert meta["rows_recorded"] == meta["steps_completed"] + 1  # the call timeout: in the first doStep
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_a_signal_inside_a_python_fmu_interrupts_the_run(busy_car, tmp_path, signum, code):
+    out = tmp_path / "out"
+    process = start("run", busy_run(tmp_path, busy_car), "--out", str(out), "-q")
+    wait_for(lambda: running(out), what="the run to start")
+    time.sleep(1.0)  # well inside the steps, nearly always inside the FMU's Python
+    process.send_signal(signum)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == code, stderr
+    assert f"cosim run: interrupted by {signal.Signals(signum).name}" in stderr
+    meta = run_json(out)
+    assert meta["status"] == "interrupted" and meta["error"]["type"] == "RunInterrupted"
+
+
+def test_a_python_fmu_that_never_returns_ends_the_process_from_outside(busy_car, tmp_path):
+    """Nothing can be raised inside the FMU's endless Python loop: the guard's hard stop ends the
+    process after its grace, with the rows and the timeout record written."""
+    out = tmp_path / "out"
+    done = run("run", busy_run(tmp_path, busy_car, hang_at=1.0), "--out", str(out), "-q", "--timeout", "3")
+    assert done.returncode == 1
+    assert "the call did not return, so the process ends here" in done.stderr
+    meta = run_json(out)
+    assert meta["status"] == "timeout" and meta["steps_completed"] == 9 and meta["rows_recorded"] == 10
