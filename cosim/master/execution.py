@@ -13,8 +13,8 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 from cosim.errors import StepSizeError
-from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master import shield
+from cosim.master.algorithm import FixedStepAlgorithm
 from cosim.master.shield import shielded
 from cosim.master.time import TimeResolutionError, to_seconds, to_ticks
 

@@ -31,10 +31,9 @@ from cosim.documents import scratch
 from cosim.errors import FMICallError, FMUError, TerminationRequested
 from cosim.master.calls import foreign_code_folder, label_calls
 from cosim.master.participant import Buffers, Variable
-from cosim.master.values import value_problem
 from cosim.participants import fmu_pool
 from cosim.participants.exit_hook import redirect_exits
-from cosim.participants.fmi_rules import start_phase, start_value_problem
+from cosim.participants.fmi_rules import start_phase
 from cosim.participants.fmu_archive import FMUInfo, read_fmu_info, safe_extract
 from cosim.participants.fmu_exchange import Exchange, function_name
 from cosim.participants.fmu_logging import (
@@ -44,86 +43,14 @@ from cosim.participants.fmu_logging import (
     fmi2_logger,
     status_name,
 )
-from cosim.participants.fmu_variables import Layout, array_value_problem, array_values, enumeration_problem
+from cosim.participants.fmu_variables import Layout, array_values
+from cosim.participants.start_values import enumeration_items, start_value_problems
 
 log = logging.getLogger("cosim.participants.fmu")
 
 _FMI2_LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
 _FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated (FMI 1.0 has no such status kind)
 _DISCARD = 2
-
-
-def check_start_value(variable: Variable, value: Any, fmi_version: int = 2) -> str | None:
-    """Why ``value`` cannot be given to ``variable`` before the run (None when it can)."""
-    rule = start_value_problem(variable.causality, variable.variability, variable.initial, fmi_version)
-    if rule:
-        return f"'{variable.name}' cannot be set: {rule}"
-    problem = value_problem(variable.fmi_type, value, fmi_version)
-    if problem:
-        return f"'{variable.name}' is {variable.fmi_type}; {problem}"
-    return None
-
-
-def enumeration_items(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, Any]:
-    """``values`` with an Enumeration's item names (``mode0: Fast``) replaced by their values."""
-    result = dict(values)
-    for name, value in values.items():
-        base = name.split("[")[0]
-        mv = info.model_variables.get(base)
-        if mv is None or mv.fmi_type != "Enumeration":
-            continue
-        items = info.enumerations.get(mv.declared_type or "", {})
-        result[name] = [items.get(v, v) for v in value] if isinstance(value, list) else items.get(value, value)
-    return result
-
-
-def start_value_problems(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, str]:
-    """Problems of the start values ``values`` (model variable or element name -> value), by name.
-
-    A whole array takes a list (flat or nested, row-major) or one value for every element; an
-    element (``A[1,2]``) takes one value; an Enumeration its value or an item name. Structural
-    parameters must be set by their own name.
-    """
-    values = enumeration_items(info, values)
-    structural = {k: v for k, v in values.items() if k in info.model_variables
-                  and info.model_variables[k].causality == "structuralParameter"}
-    problems: dict[str, str] = {}
-    for name, value in structural.items():
-        mv = info.model_variables[name]
-        problem = value_problem(mv.fmi_type, value, info.fmi_version)
-        if problem:
-            problems[name] = f"'{name}' is {mv.fmi_type}; {problem}"
-    try:
-        layout = Layout(info.model_variables, {k: int(v) for k, v in structural.items() if k not in problems})
-    except (TypeError, ValueError) as exc:
-        return {**problems, "": str(exc)}
-    for name, value in values.items():
-        if name in structural:
-            continue
-        base = info.model_variables.get(name.split("[")[0])
-        if base is not None and enumeration_problem(base, info.enumerations, value):
-            problems[name] = enumeration_problem(base, info.enumerations, value)
-            continue
-        mv = info.model_variables.get(name)
-        if mv is not None and mv.is_array:
-            rule = start_value_problem(mv.causality, mv.variability, mv.initial, info.fmi_version)
-            problem = f"'{name}' cannot be set: {rule}" if rule else array_value_problem(
-                mv, layout.shapes[name], value, info.fmi_version)
-        elif name in layout.variables:
-            problem = check_start_value(layout.variables[name], value, info.fmi_version)
-        else:
-            problem = f"no variable named '{name}'"
-        if not problem and base is not None:
-            problem = next(filter(None, map(base.bound_problem, _flat(value))), None)
-        if problem:
-            problems[name] = problem
-    return problems
-
-
-def _flat(value: Any) -> list:
-    if isinstance(value, (list, tuple)):
-        return [x for item in value for x in _flat(item)]
-    return [value]
 
 
 def _mark_embedded_python(unzip_dir: Path) -> None:
@@ -320,7 +247,6 @@ class FMUParticipant:
 
     def setup(self, start_time: float, stop_time: float | None) -> None:
         self._load()
-        fmu = self._fmu
         self._apply_start_values("configuration")
         if self.fmi_version == 1:
             self._apply_start_values("instantiated")

@@ -17,7 +17,7 @@ from cosim.description.run import ParticipantSpec, SignalSpec
 from cosim.documents.reader import DocumentReader, join
 from cosim.errors import FMUError, did_you_mean
 from cosim.master.values import FMI_TYPES, shown
-from cosim.participants.fmu import FMUParticipant, start_value_problems
+from cosim.participants.fmu import FMUParticipant
 from cosim.participants.fmu_archive import FMUInfo, read_fmu_info
 from cosim.participants.sources import (
     HeldProfile,
@@ -26,6 +26,7 @@ from cosim.participants.sources import (
     read_csv_profile,
     typed_values,
 )
+from cosim.participants.start_values import start_value_problems
 
 
 def _profile(signal: SignalSpec, fmi_type: str, interpolation: str) -> Profile | HeldProfile:

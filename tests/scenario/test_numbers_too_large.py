@@ -20,7 +20,7 @@ from ssp_tools import rewrite
 from cosim.cli import main
 from cosim.errors import ConfigError
 from cosim.participants.fmu_archive import read_fmu_info
-from cosim.participants.fmu import start_value_problems
+from cosim.participants.start_values import start_value_problems
 from cosim.scenario import parse_run_text
 from cosim.system import apply_overrides, build_system
 
