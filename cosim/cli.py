@@ -607,9 +607,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="cosim: %(levelname)s: %(name)s: %(message)s")
     from cosim.errors import CosimError, RunTimeout
+    from cosim.runtime.guard import InterruptOnSignals
 
     try:
-        return args.func(args)
+        with InterruptOnSignals():  # SIGTERM and SIGHUP unwind as Ctrl-C does: temporary folders are removed
+            return args.func(args)
     except CosimError as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)
         return 1

@@ -27,7 +27,6 @@ import json
 import re
 import shutil
 import sys
-import tempfile
 import types
 import typing
 import zipfile
@@ -36,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from cosim.documents import scratch
 from cosim.documents.outputs import check_output_file, output_folder, replace_bytes, temporary_name
 from cosim.errors import CosimError
 
@@ -198,7 +198,7 @@ def build_controller_fmu(name: str, out: Path | str, parameters: Mapping[str, An
     model = interface.model_name
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", model):
         raise ControllerFMUError(f"cannot make an FMU model identifier from controller name '{name}'")
-    with tempfile.TemporaryDirectory(prefix="cosim-ctrl-fmu-") as tmp:
+    with scratch.temporary("cosim-ctrl-fmu-") as tmp:
         tmp_dir = Path(tmp)
         script = tmp_dir / f"{SLAVE_MODULE.format(name=name)}.py"
         script.write_text(template.read_text(encoding="utf-8")

@@ -13,12 +13,12 @@ refused by name).
 from __future__ import annotations
 
 import subprocess
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
+from cosim.documents import scratch
 from cosim.errors import CosimError
 from cosim.master.time import to_ticks
 
@@ -115,7 +115,7 @@ def run_in_host(system, platform: str = "native", source_dir: Path | None = None
     source_dir = Path(source_dir) if source_dir else default_source_dir()
     build_dir = Path(build_dir) if build_dir else default_build_dir(source_dir)
     executable = build_host(target[0], source_dir, build_dir)
-    with tempfile.TemporaryDirectory(prefix="cosim-host-") as tmp:
+    with scratch.temporary("cosim-host-") as tmp:
         plan = write_plan(system, Path(tmp), timing)
         out = Path(tmp) / "results.csv"
         command = [*host_command(target[0], executable), str(plan.path), str(out)]

@@ -24,13 +24,13 @@ from __future__ import annotations
 import hashlib
 import re
 import shutil
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from cosim.documents import scratch
 from cosim.documents.outputs import check_output_file, output_folder, replace_bytes, temporary_name
 from cosim.errors import CosimError
 
@@ -142,7 +142,7 @@ def _codegen(controller, folder: Path, prefix: str = OSQP_PREFIX) -> None:
     import osqp
 
     solver = controller._qp._osqp  # the OSQP object the Python controller set up
-    with tempfile.TemporaryDirectory(prefix="cosim-osqp-") as tmp:
+    with scratch.temporary("cosim-osqp-") as tmp:
         solver.codegen(tmp, parameters="matrices", extension_name=None, prefix=prefix, force_rewrite=True,
                        printing_enable=False, profiling_enable=False, interrupt_enable=False)
         generated = Path(tmp)
@@ -232,7 +232,7 @@ def build_native_controller(name: str, out: Path | str, parameters: Mapping[str,
     if fmi_version not in (2, 3):
         raise ControllerFMUError(f"fmi_version must be 2 or 3, got {fmi_version}")
     check_output_file(out, temporary_name(out))  # a folder or a link there: refused before anything is built
-    with tempfile.TemporaryDirectory(prefix="cosim-native-") as tmp:
+    with scratch.temporary("cosim-native-") as tmp:
         model = write_model(name, parameters or {}, Path(tmp) / "model")
         # One build folder per generated model (its files are deterministic): exporting the same
         # configuration again reuses the compiled FMU (build_model skips up-to-date targets).

@@ -31,13 +31,13 @@ from __future__ import annotations
 
 import logging
 import shutil
-import tempfile
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.documents import scratch
 from cosim.documents.outputs import check_output_file, output_folder, replacing
 from cosim.documents.xsd import xs_double
 from cosim.errors import CosimError
@@ -219,7 +219,7 @@ def export_ssp(run_file: Path | str, out: Path | str,
         raise SSPExportError(f"the output file must end in .ssp, got {out}")
     partial = out.with_name(out.name + ".part")
     check_output_file(out, partial)  # a folder or a link at either name: refused before anything is built
-    with tempfile.TemporaryDirectory(prefix="cosim-ssp-export-") as tmp:
+    with scratch.temporary("cosim-ssp-export-") as tmp:
         root = Path(tmp)
         report = _write_tree(system, root, out, flat, native_controllers, platforms)
         output_folder(out.parent)  # made only now: a failed export leaves nothing behind

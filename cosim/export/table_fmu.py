@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import json
 import re
-import tempfile
 from pathlib import Path
 
+from cosim.documents import scratch
 from cosim.export.controller_fmu import ControllerFMUError, _pythonfmu_build, finish_pythonfmu
 from cosim.participants.sources import SourceParticipant
 
@@ -52,7 +52,7 @@ def build_table_fmu(source: SourceParticipant, out: Path | str, hold: float | No
                              f"(pythonfmu), not cosim."}
     out = Path(out)
     template = Path(__file__).with_name("pythonfmu_slaves") / "table_slave.py"
-    with tempfile.TemporaryDirectory(prefix="cosim-table-fmu-") as tmp:
+    with scratch.temporary("cosim-table-fmu-") as tmp:
         tmp_dir = Path(tmp)
         script = tmp_dir / f"{SLAVE_MODULE.format(name=source.name)}.py"
         script.write_text(template.read_text(encoding="utf-8")

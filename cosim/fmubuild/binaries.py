@@ -18,12 +18,12 @@ reader of all three formats):
 from __future__ import annotations
 
 import re
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from cosim.documents import scratch
 from cosim.errors import FMUBuildError
 from cosim.fmubuild.platforms import PLATFORMS
 
@@ -168,7 +168,7 @@ def check_fmu_binaries(fmu: Path) -> list[str]:
 
     fmi_version = int(read_model_description(str(fmu)).fmiVersion.split(".")[0])
     problems = []
-    with tempfile.TemporaryDirectory(prefix="cosim-binaries-") as tmp, zipfile.ZipFile(fmu) as archive:
+    with scratch.temporary("cosim-binaries-") as tmp, zipfile.ZipFile(fmu) as archive:
         for folder, name in sorted(fmu_binaries(fmu).items()):
             target = Path(tmp) / folder / name
             target.parent.mkdir(parents=True)

@@ -25,7 +25,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -34,6 +33,7 @@ from pathlib import Path
 from typing import Literal
 
 from cosim import resources
+from cosim.documents import scratch
 from cosim.errors import FMUBuildError
 from cosim.fmubuild.ccode import variables_c, variables_h
 from cosim.fmubuild.definition import ModelDefinition
@@ -320,7 +320,7 @@ def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
     if not force and _up_to_date(t, platforms):
         return BuildResult(t.definition.name, t.fmi_version, t.path, False, t.input_hash, t.group, t.interface)
     stamp = _hash_file(t.path)
-    with tempfile.TemporaryDirectory(prefix=f"cosim-fmu-{t.definition.name}-") as tmp:
+    with scratch.temporary(f"cosim-fmu-{t.definition.name}-") as tmp:
         stage = Path(tmp)
         for name, content in t.files.items():
             (stage / name).parent.mkdir(parents=True, exist_ok=True)

@@ -13,11 +13,12 @@ on in sweep workers. ``statistics()`` counts loads and reuses (the sweep benchma
 from __future__ import annotations
 
 import atexit
-import shutil
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from cosim.documents import scratch
 
 
 @dataclass
@@ -85,7 +86,7 @@ def clear() -> None:
                 entry.fmu.freeInstance()
             except Exception:  # noqa: BLE001 - best effort at shutdown
                 pass
-            shutil.rmtree(entry.unzip_dir, ignore_errors=True)
+            scratch.remove(entry.unzip_dir)
     _free.clear()
 
 
@@ -94,7 +95,7 @@ def discard_files() -> None:
     end by ``os._exit``, whose FMU may be stuck)."""
     for entries in _free.values():
         for entry in entries:
-            shutil.rmtree(entry.unzip_dir, ignore_errors=True)
+            scratch.remove(entry.unzip_dir)
 
 
 def statistics() -> dict[str, int]:

@@ -3,22 +3,16 @@ folder, or a bare ``.ssd`` file."""
 
 from __future__ import annotations
 
-import atexit
-import shutil
-import tempfile
 import zipfile
 from pathlib import Path
 
+from cosim.documents import scratch
 from cosim.errors import ConfigError, Problem
 from cosim.participants.fmu_archive import safe_extract
 
 SSD_FILE = "SystemStructure.ssd"
 
 _EXTRACTED: dict[tuple[str, float, int], Path] = {}
-
-
-def _cleanup(folder: str) -> None:
-    shutil.rmtree(folder, ignore_errors=True)
 
 
 def extract(ssp: Path) -> Path:
@@ -34,8 +28,7 @@ def extract(ssp: Path) -> Path:
     stat = ssp.stat()
     key = (str(ssp.resolve()), stat.st_mtime, stat.st_size)
     if key not in _EXTRACTED or not _EXTRACTED[key].exists():
-        folder = tempfile.mkdtemp(prefix="cosim-ssp-")
-        atexit.register(_cleanup, folder)
+        folder = scratch.temporary_folder("cosim-ssp-")  # removed when the process ends, however it ends
         _EXTRACTED[key] = safe_extract(ssp, Path(folder), fmu=False)
     return _EXTRACTED[key]
 
