@@ -3,6 +3,7 @@ values, what exists only in FMI 3.0, arrays and structural parameters, enumerati
 
 from __future__ import annotations
 
+from cosim.errors import with_article
 from cosim.fmubuild.definition import ModelDefinition, Variable
 from cosim.fmubuild.units import UNITS
 
@@ -87,7 +88,7 @@ def _check_variable(d: ModelDefinition, v: Variable, names: dict[str, Variable],
     if v.display_unit is not None and (v.unit not in UNITS or v.display_unit not in UNITS[v.unit].display_units):
         problems.append(f"{v.name}: display unit {v.display_unit!r} is not defined for unit {v.unit!r}")
     if v.info.kind != "float" and (v.unit is not None or v.variability == "continuous"):
-        problems.append(f"{v.name}: a {v.type} variable has no unit and cannot be continuous")
+        problems.append(f"{v.name}: {with_article(v.type)} variable has no unit and cannot be continuous")
     needs_start = v.causality == "input" or v.initial in ("exact", "approx")
     if needs_start and v.start is None:
         problems.append(f"{v.name}: needs a start value (causality {v.causality}, initial {v.initial})")

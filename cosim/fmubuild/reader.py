@@ -12,7 +12,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from cosim.errors import FMUBuildError
+from cosim.errors import FMUBuildError, with_article
 from cosim.fmubuild.checks import check_definition, resolved
 from cosim.fmubuild.definition import (
     CAUSALITIES,
@@ -365,7 +365,7 @@ def _scalar_start(value: Any, info: TypeInfo, where: str, problems: list[str]) -
         if isinstance(value, str) and re.fullmatch(r"(?:[0-9A-Fa-f]{2})*", value):
             return bytes.fromhex(value)
         bad = "a string of hexadecimal byte values (\"0a1b\")"
-    problems.append(f"{where}: start of a {info.name} variable must be {bad}, not {value!r}")
+    problems.append(f"{where}: start of {with_article(info.name)} variable must be {bad}, not {value!r}")
     return None
 
 

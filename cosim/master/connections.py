@@ -27,7 +27,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
-from cosim.errors import did_you_mean
+from cosim.errors import did_you_mean, with_article
 from cosim.master.participant import Participant, Variable
 from cosim.master.values import FMI_TYPES
 
@@ -116,6 +116,12 @@ class ConnectionProblem:
     message: str
 
 
+def _causality(causality: str) -> str:
+    """``the independent variable``, ``a local variable``, ``a parameter``: what a variable is."""
+    return {"independent": "the independent variable", "local": "a local variable"}.get(
+        causality, with_article(causality))
+
+
 def _endpoint_problem(participants: Mapping[str, Participant], end: Endpoint, want: str) -> str | None:
     participant = participants.get(end.participant)
     if participant is None:
@@ -128,7 +134,7 @@ def _endpoint_problem(participants: Mapping[str, Participant], end: Endpoint, wa
     if end.variable in other or end.variable in variables:
         causality = "an input" if end.variable in participant.inputs else (
             "an output" if end.variable in participant.outputs else
-            f"a {variables[end.variable].causality}")
+            _causality(variables[end.variable].causality))
         return f"participant '{end.participant}': '{end.variable}' is {causality}, not an {want}"
     
     hint = did_you_mean(end.variable, list(wanted))

@@ -43,7 +43,7 @@ from cosim.description.run import (
 from cosim.documents.kinds import expect_kind
 from cosim.documents.loader import LineDict, parse_yaml, read_text_bounded
 from cosim.documents.reader import DocumentReader, describe, join, value_shape_problem
-from cosim.errors import FMUBuildError
+from cosim.errors import FMUBuildError, with_article
 
 
 def _parameters(reader: DocumentReader, node: LineDict, path: str) -> dict[str, Any]:
@@ -110,7 +110,7 @@ def _signal(reader: DocumentReader, name: str, node: Any, path: str, line: int |
                        "must not decrease (a repeated time is a step at that instant)")
         if profile == "piecewise_linear" and not numeric:
             reader.add(join(path, "profile"), node.line_of("profile"),
-                       f"a {vtype} signal holds its values: use profile 'step'")
+                       f"{with_article(vtype)} signal holds its values: use profile 'step'")
         return SignalSpec(**spec, times=tuple(times), values=tuple(values),
                           interpolation="linear" if profile == "piecewise_linear" else "step")
     if profile == "constant":

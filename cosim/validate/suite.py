@@ -50,7 +50,7 @@ from cosim.description.run import ConnectionSpec, Limits, RunSpec
 from cosim.documents.kinds import expect_kind
 from cosim.documents.loader import LineDict, load_yaml, read_text_bounded
 from cosim.documents.reader import DocumentReader, join
-from cosim.errors import ConfigError, FMUBuildError, Problem, did_you_mean
+from cosim.errors import ConfigError, FMUBuildError, Problem, did_you_mean, with_article
 from cosim.participants.fmu_archive import sha256_of
 from cosim.scenario.run_file import parse_run_text, read_limits
 from cosim.validate.band import Tolerance
@@ -577,7 +577,8 @@ def check_task(suite: Suite, task: RunTask) -> list[Problem]:
     kinds = {p.name: p.kind for p in spec.participants}
     for name in task.fmus:
         if kinds.get(name) != "fmu":
-            found = f"a {kinds[name]}" if name in kinds else "not a participant of the base run"
+            found = with_article({"ssp": "SSP"}.get(kinds[name], kinds[name])) if name in kinds else (
+                "not a participant of the base run")
             problems.append(Problem(suite_file, None, f"{where}: fmu.{name}",
                                     f"only an FMU participant can be swapped for another FMU; '{name}' is {found}"))
     try:

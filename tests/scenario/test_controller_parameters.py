@@ -129,3 +129,10 @@ def test_export_ssp_refuses_a_bad_controller_parameter(tmp_path, capsys):
     err = problems_of(capsys, "export-ssp", str(DEMO), str(tmp_path / "x.ssp"), "--set", "ctrl.ki=.nan")
     assert "--set ctrl.ki: parameter 'ki' must be a finite number >= 0, got nan" in err
     assert not (tmp_path / "x.ssp").exists()
+
+
+def test_a_set_value_of_a_source_signal_is_blamed_on_set_not_on_the_run_files_line(capsys):
+    """Issue 25 item 25: a --set NaN was reported at the run file's line of the signal."""
+    err = problems_of(capsys, "check", "--static", str(DEMO), "--set", "road.v_ref=.nan")
+    assert "--set road.v_ref: signal 'v_ref': a constant must be a finite number, got nan" in err
+    assert "demo_pi_speed.yaml:" not in err

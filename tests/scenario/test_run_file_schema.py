@@ -132,6 +132,23 @@ def test_connection_with_wrong_causality():
     assert any("connections[1].to: participant 'road': 'v' is an output, not an input" in p for p in found), found
 
 
+def test_the_causality_and_type_of_a_variable_read_grammatically(zoo_fmus):
+    """Issue 25 item 25: "'time' is a independent" and its family ("a Int32 signal", "a ssp")."""
+    from cosim.errors import with_article
+
+    assert [with_article(w) for w in ("independent", "input", "output", "parameter", "Int32", "UInt8",
+                                      "Enumeration", "Float64", "FMU", "SSP", "unit", "controller")] == [
+        "an independent", "an input", "an output", "a parameter", "an Int32", "a UInt8", "an Enumeration",
+        "a Float64", "an FMU", "an SSP", "a unit", "a controller"]
+    zoo = f"time: {{stop: 1, step: 0.1}}\nparticipants:\n  z: {{fmu: '{zoo_fmus['ZooTypes']}'}}\n  src:\n    source:\n"
+    found = problems(zoo + "      e: {profile: step, times: [0], values: [1]}\nconnections:\n"
+                           "  - {from: src.e, to: z.time}\n  - {from: z.real_out, to: z.steps0}\n")
+    assert any("participant 'z': 'time' is the independent variable, not an input" in p for p in found), found
+    assert any("participant 'z': 'steps0' is a parameter, not an input" in p for p in found), found
+    found = problems(zoo + "      e: {profile: piecewise_linear, type: Int32, times: [0, 1], values: [1, 2]}\n")
+    assert any("an Int32 signal holds its values: use profile 'step'" in p for p in found), found
+
+
 def test_input_driven_twice():
     found = problems(GOOD + "  - {from: road.v_ref, to: ctrl.v}\n")
     assert any("connections[3].to: input ctrl.v is already driven by connections[1]" in p for p in found), found
