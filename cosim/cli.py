@@ -107,18 +107,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:
-    from cosim.validate.crosscheck import run_crosscheck
+    from cosim.validate.crosscheck import run_crosscheck, tally
 
     def report(verdict) -> None:
         if not args.quiet:
             print(f"{verdict.status:8s} {verdict.case}: {verdict.reason}", flush=True)
 
-    verdicts = run_crosscheck(args.root, args.out, args.max_outliers, progress=report)
-    if not verdicts:
-        print(f"cosim crosscheck: error: no FMU laid out as the FMI Cross-Check repository below {args.root} "
-              f"(<FMI version>/<cs|me>/<platform>/<tool>/<version>/<Model>/<Model>.fmu)", file=sys.stderr)
-        return 1
-    counts = {s: sum(v.status == s for v in verdicts) for s in ("passed", "failed", "rejected")}
+    counts = tally(run_crosscheck(args.root, args.out, args.max_outliers, progress=report))  # CrossCheckError
     print(f"cosim crosscheck: {counts['passed']} passed, {counts['failed']} failed, {counts['rejected']} rejected "
           f"-> {args.out}/crosscheck.md, junit.xml, results/")
     return 1 if counts["failed"] or (args.strict and counts["rejected"]) else 0
@@ -291,23 +286,17 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_validate(args: argparse.Namespace) -> int:
     from cosim.description.run import Limits
     from cosim.validate import run_suite
-    from cosim.validate.report import counts
 
     limits = Limits(args.timeout, args.call_timeout) if args.timeout or args.call_timeout else None
     result = run_suite(args.suite, args.out, workers=args.workers, dask=args.dask, resume=args.resume,
                        progress=not args.quiet, limits=limits, overrides=_overrides(args.set),
                        save_baseline=args.save_baseline, baseline=args.baseline)
-    c = counts(result.verdicts)
     if not args.quiet:
-        print(f"{result.suite.name}: {len(result.suite.runs)} runs ({result.executed} executed, "
-              f"{result.reused} reused), {c['pass']} passed, {c['fail']} failed, {c['error']} errors "
-              f"in {result.elapsed:.1f} s -> {args.out}/ (junit.xml, summary.md, report.html)")
+        print(result.summary())
     if args.save_baseline and not args.quiet:
         print(f"baseline of the completed runs saved in {args.save_baseline}/")
-    if not result.passed:
-        first = next(v for v in result.verdicts if v.status != "pass")
-        print(f"cosim validate: {c['fail']} criteria failed and {c['error']} errored; first: "
-              f"{first.run}: {first.criterion}: {first.message}", file=sys.stderr)
+    if result.failure():
+        print(f"cosim validate: {result.failure()}", file=sys.stderr)
         return 1
     return 0
 
@@ -496,9 +485,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="check the files only: do not load the FMUs' binaries and initialise them (by default "
                         "check instantiates and initialises every participant as 'run' does before step 0)")
     _timeout_options(p)
-    p.add_argument("--quiet", "-q", action="store_true",
-                   help="no progress while a large suite is expanded and checked (a bar on a terminal, a line "
-                        "every COSIM_PROGRESS_INTERVAL s in a log)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress while a large suite is checked")
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser(
@@ -555,8 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rel", type=float, default=1e-3, help="relative tolerance (default 1e-3)")
     p.add_argument("--abs", type=float, default=1e-6, help="absolute tolerance in the signal's unit (default 1e-6)")
     p.add_argument("--time", type=float, default=0.0, help="time-shift tolerance [s] (default 0)")
-    p.add_argument("--plot", metavar="PNG", type=_png_file,
-                   help="when outside the band: write the overlay of A, its band and B (a .png file)")
+    p.add_argument("--plot", metavar="PNG", type=_png_file, help="when outside the band: write the overlay (a .png)")
     p.add_argument("--quiet", "-q", action="store_true", help="print only the reason of a failure")
     p.set_defaults(func=_cmd_diff)
 

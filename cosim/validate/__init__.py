@@ -66,6 +66,22 @@ class SuiteResult:
         c = counts(self.verdicts)
         return c["fail"] == 0 and c["error"] == 0
 
+    def summary(self) -> str:
+        """The line ``cosim validate`` prints at the end: runs, verdicts, time, where the reports are."""
+        c = counts(self.verdicts)
+        return (f"{self.suite.name}: {len(self.suite.runs)} runs ({self.executed} executed, {self.reused} reused), "
+                f"{c['pass']} passed, {c['fail']} failed, {c['error']} errors in {self.elapsed:.1f} s -> "
+                f"{self.out}/ (junit.xml, summary.md, report.html)")
+
+    def failure(self) -> str | None:
+        """Why the suite did not pass (None when it did): the counts and the first verdict that is no pass."""
+        if self.passed:
+            return None
+        c = counts(self.verdicts)
+        first = next(v for v in self.verdicts if v.status != "pass")
+        return (f"{c['fail']} criteria failed and {c['error']} errored; first: {first.run}: {first.criterion}: "
+                f"{first.message}")
+
 
 def _run_dir(out: Path, task: RunTask) -> Path:
     return out / "runs" / task.digest

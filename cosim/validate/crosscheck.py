@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.documents.outputs import make_folder, open_new, output_folder, refuse_link, write_text
+from cosim.errors import CosimError
 
 FMI_VERSIONS = ("1.0", "2.0", "3.0")
 TYPES = {"cs": "co-simulation", "me": "model-exchange"}
@@ -188,7 +189,7 @@ def run_case(case: Case, out: Path, max_outliers: float = 0.0, tool_version: str
     """Run and judge one case; its files go to ``out/runs/...`` and ``out/results/...``."""
     from fmpy.util import read_csv, read_ref_opt_file
 
-    from cosim.errors import ConfigError, CosimError
+    from cosim.errors import ConfigError
     from cosim.runner import run_system
     from cosim.system import build_system
 
@@ -276,7 +277,7 @@ def _junit(path: Path, verdicts: list[Verdict], elapsed: float) -> None:
 
 
 def markdown(verdicts: list[Verdict]) -> str:
-    counts = {s: sum(v.status == s for v in verdicts) for s in ("passed", "failed", "rejected")}
+    counts = tally(verdicts)
     lines = [f"# FMI Cross-Check: {counts['passed']} passed, {counts['failed']} failed, {counts['rejected']} rejected",
              "", "| FMI | type | platform | tool | version | model | verdict | reason |",
              "|---|---|---|---|---|---|---|---|"]
@@ -287,19 +288,34 @@ def markdown(verdicts: list[Verdict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+class CrossCheckError(CosimError, ValueError):
+    """``cosim crosscheck`` cannot start: an outlier fraction outside [0, 1), a tree without a case."""
+
+
+def tally(verdicts: list[Verdict]) -> dict[str, int]:
+    """How many cases passed, failed and were rejected."""
+    return {s: sum(v.status == s for v in verdicts) for s in ("passed", "failed", "rejected")}
+
+
 def run_crosscheck(root: Path | str, out: Path | str, max_outliers: float = 0.0, progress=None) -> list[Verdict]:
-    """Run every case below ``root``; write the reports into ``out`` (module docstring)."""
+    """Run every case below ``root``; write the reports into ``out`` (module docstring).
+    CrossCheckError, before anything is written, for a ``max_outliers`` outside [0, 1) or a tree
+    without a case."""
     from cosim import __version__
 
     if not math.isfinite(max_outliers) or not 0 <= max_outliers < 1:
-        raise ValueError(f"max_outliers must be a fraction in [0, 1), not {max_outliers!r}")
+        raise CrossCheckError(f"--max-outliers must be a fraction in [0, 1), not {max_outliers!r}")
+    cases = find_cases(Path(root))
+    if not cases:
+        raise CrossCheckError(f"no FMU laid out as the FMI Cross-Check repository below {root} "
+                              f"(<FMI version>/<cs|me>/<platform>/<tool>/<version>/<Model>/<Model>.fmu)")
     out = Path(out)
     output_folder(out)
     for name in ("crosscheck.md", "crosscheck.json", "junit.xml"):  # refused before any case runs
         refuse_link(out / name)
     started = _time.perf_counter()
     verdicts = []
-    for case in find_cases(Path(root)):
+    for case in cases:
         verdicts.append(run_case(case, out, max_outliers, __version__))
         if progress is not None:
             progress(verdicts[-1])

@@ -121,7 +121,18 @@ def test_cases_cosim_cannot_run_are_rejected_with_the_reason(zoo_tree, tmp_path)
     assert "Missing element 'StartTime'" in verdicts["ZooTerminate"].reason
     assert main(["crosscheck", str(tmp_path / "tree"), "--out", str(tmp_path / "o"), "-q"]) == 0  # rejected only
     assert main(["crosscheck", str(tmp_path / "tree"), "--out", str(tmp_path / "o"), "-q", "--strict"]) == 1
-    assert main(["crosscheck", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 1
+    assert main(["crosscheck", str(tmp_path / "nothing"), "--out", str(tmp_path / "none")]) == 1
+    assert not (tmp_path / "none").exists()  # refused before anything is written
+
+
+@pytest.mark.parametrize("fraction", ["2", "-0.1", "nan", "1"])
+def test_an_outlier_fraction_outside_0_1_is_one_line(zoo_tree, tmp_path, fraction):
+    from cosim_process import run
+
+    _one_case(zoo_tree, tmp_path, "ZooBouncingBall")
+    done = run("crosscheck", str(tmp_path / "tree"), "--out", str(tmp_path / "out"), "--max-outliers", fraction)
+    assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
+    assert done.stderr.strip().startswith("cosim crosscheck: error: --max-outliers must be a fraction in [0, 1)")
 
 
 def test_a_suite_criterion_can_require_that_no_participant_ended_the_run_early(zoo_fmus, tmp_path):
