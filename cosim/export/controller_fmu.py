@@ -303,12 +303,13 @@ def parse_assignments(items) -> dict[str, Any]:
     for item in items or []:
         key, eq, raw = item.partition("=")
         if not eq or not key.strip():
-            problems.append(Problem("--set", None, "", f"--set '{item}': expected NAME=VALUE"))
+            shown = item if len(item) <= 60 else f"{item[:40]}... ({len(item)} characters)"
+            problems.append(Problem("--set", None, "", f"'{shown}': expected NAME=VALUE"))
             continue
         try:
-            value = parse_set_value(raw, f"--set '{item}'")
+            value = parse_set_value(raw, key.strip())  # its message: "NAME: cannot read the value ..."
         except ValueError as exc:
-            problems.append(Problem("--set", None, key.strip(), str(exc)))
+            problems.append(Problem("--set", None, "", str(exc)))
             continue
         result[key.strip()] = value
     if problems:

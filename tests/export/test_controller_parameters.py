@@ -23,7 +23,7 @@ HUGE = "1" + "0" * 400
     ("pi_speed", "kp=.nan", "parameter 'kp' must be a finite number >= 0, got nan"),
     ("pi_speed", "u_max=.nan", "parameter 'u_max' must be a number in (-inf, inf], got nan"),
     ("pi_speed", "ki=-.inf", "parameter 'ki' must be a finite number >= 0, got -inf"),
-    ("pi_speed", f"g={HUGE}", "parameter 'g' = 100000... (401 digits) is too large for a number"),
+    ("pi_speed", "u_min=.inf", "parameter 'u_min' must be a number in [-inf, inf), got inf"),
     ("longitudinal_mpc", "W=[.nan, 0.25, 0.25, 0.25]", "parameter 'W[0]' must be a number in [0, 1], got nan"),
     ("lateral_mpc", "slack_weight=.inf", "parameter 'slack_weight' must be a finite number > 0, got inf"),
 ])
@@ -40,9 +40,9 @@ def test_export_controller_refuses_a_value_outside_the_range_before_building(tmp
 
 def test_native_export_names_a_huge_integer_parameter(tmp_path, capsys):
     out = tmp_path / "x.fmu"
-    assert main(["export-controller", "longitudinal_mpc", str(out), "--set", f"max_iter={HUGE}"]) == 1
+    assert main(["export-controller", "longitudinal_mpc", str(out), "--set", f"max_iter=1{'0' * 30}"]) == 1
     err = capsys.readouterr().err
-    assert "parameter 'max_iter' must be an integer in [1, 2147483647], got 100000... (401 digits)" in err
+    assert "parameter 'max_iter' must be an integer in [1, 2147483647], got 100000... (31 digits)" in err
     assert not out.exists()
 
 
@@ -64,3 +64,13 @@ def test_the_python_fmu_checks_what_an_importer_sets_when_initialisation_ends(pi
         with pytest.raises(FMICallException):
             ctrl.do_step(0.0, 0.1)
         assert message in ctrl.text(), ctrl.text()
+
+
+@pytest.mark.parametrize("form", [["--python"], []])
+def test_a_401_digit_set_value_is_refused_as_it_is_read_in_one_short_line(tmp_path, capsys, form):
+    out = tmp_path / "x.fmu"
+    assert main(["export-controller", "longitudinal_mpc", str(out), *form, "--set", f"m={HUGE}"]) == 1
+    err = capsys.readouterr().err
+    assert ("--set: m: cannot read the value '10000000000000000000... (401 characters)': the integer 100000... "
+            "(401 digits) is too large for a number") in err
+    assert len(err) < 400 and "Traceback" not in err and not out.exists()
