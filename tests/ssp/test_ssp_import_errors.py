@@ -482,3 +482,24 @@ def test_a_nul_cannot_reach_a_string_parameter_through_an_ssv(zoo_ssp, tmp_path)
     bad = rewrite(zoo_ssp, tmp_path / "bad.ssp",
                   replace={"resources/z.ssv": ssv.replace('value="p"', 'value="a&#0;b"').encode()})
     _one(bad, "'resources/z.ssv' is not well-formed XML")  # XML has no NUL character at all
+
+
+def test_two_aliases_of_one_variable_in_one_parameter_set_are_refused(paper1_ssp, tmp_path):
+    """Two names of one value reference (an FMI 2.0 alias, appended so that the ModelStructure's
+    indices stay) set in one .ssv: one variable set twice."""
+    with zipfile.ZipFile(paper1_ssp.path) as archive:
+        fmu = archive.read("resources/VehicleLongitudinal.fmu")
+    original = tmp_path / "plant.fmu"
+    original.write_bytes(fmu)
+    md = zipfile.ZipFile(original).read("modelDescription.xml").decode()
+    alias = ('<ScalarVariable name="mass" valueReference="20" causality="parameter" variability="fixed" '
+             'initial="exact"><Real start="1500" unit="kg"/></ScalarVariable>\n  </ModelVariables>')
+    aliased = rewrite(original, tmp_path / "aliased.fmu",
+                      replace={"modelDescription.xml": md.replace("</ModelVariables>", alias, 1).encode()})
+    twice = _ssv('<ssv:Parameter name="m"><ssv:Real value="1500"/></ssv:Parameter>\n'
+                 '<ssv:Parameter name="mass"><ssv:Real value="1800"/></ssv:Parameter>')
+    bad = rewrite(paper1_ssp.path, tmp_path / "bad.ssp", replace={"resources/VehicleLongitudinal.fmu":
+                                                                  aliased.read_bytes(),
+                                                                  "resources/plant.ssv": twice})
+    _one(bad, "Parameter[mass]", "parameter 'mass' of component 'plant' is set twice in one parameter set (first as "
+                                 "its alias 'm' at line 2)")
