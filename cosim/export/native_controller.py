@@ -22,6 +22,7 @@ name: export it with ``--python``; so is a controller without a native form (``p
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 import shutil
 from collections.abc import Mapping
@@ -94,6 +95,17 @@ def _check_native(name: str, config) -> None:
     if refusals:
         raise NativeExportError(f"controller '{name}': the native FMU implements the first-order model with the "
                                 f"corrected cost; not {', '.join(refusals)}. Export it with --python")
+
+
+def _check_finite(name: str, starts: Mapping[str, Any]) -> None:
+    """The native FMU's parameters are finite Reals (the framework refuses an infinite start):
+    a bound the Python controller takes as ``-inf`` (none) has no native form."""
+    infinite = [f"{key} = {value}" for key, value in starts.items()
+                if isinstance(value, float) and not math.isfinite(value)]
+    if infinite:
+        raise NativeExportError(f"controller '{name}': {', '.join(infinite)} cannot be a parameter of the native "
+                                f"FMU (its parameters are finite numbers): give a finite bound, or export it with "
+                                f"--python")
 
 
 def _start_values(config) -> dict[str, Any]:
@@ -195,6 +207,7 @@ def write_model(name: str, parameters: Mapping[str, Any], folder: Path) -> Path:
                       f"{config.qp_settings.rho}, alpha {config.qp_settings.alpha}, scaling {config.qp_settings.scaling}).")
         (sources / "mpc_config.h").write_text(_config_header(config))
         starts = _start_values(config)
+    _check_finite(name, starts)
     (folder / "model.yaml").write_text(_model_yaml(template / "model.yaml", starts, structural))
     shutil.copy2(template / "model.c", folder / "model.c")
     shutil.copy2(template.parent / "sampled_controller.h", sources / "sampled_controller.h")

@@ -38,6 +38,19 @@ def test_export_controller_refuses_a_value_outside_the_range_before_building(tmp
     assert "Traceback" not in err and not out.exists()
 
 
+@pytest.mark.parametrize("controller, setting", [("longitudinal_mpc", "u_min=-.inf"),
+                                                 ("longitudinal_mpc", "du_max=.inf")])
+def test_a_bound_the_python_controller_takes_as_infinite_has_no_native_form(tmp_path, capsys, controller, setting):
+    """u_min = -inf (no lower bound) is a valid Python parameter; the native FMU's parameters are
+    finite numbers: refused before the build, naming it (not the generated model.yaml)."""
+    out = tmp_path / "x.fmu"
+    assert main(["export-controller", controller, str(out), "--set", setting]) == 1
+    err = capsys.readouterr().err
+    name = setting.split("=")[0]
+    assert f"controller '{controller}': {name} = " in err and "cannot be a parameter of the native FMU" in err
+    assert "--python" in err and "model.yaml" not in err and not out.exists()
+
+
 def test_native_export_names_a_huge_integer_parameter(tmp_path, capsys):
     out = tmp_path / "x.fmu"
     assert main(["export-controller", "longitudinal_mpc", str(out), "--set", f"max_iter=1{'0' * 30}"]) == 1
