@@ -593,10 +593,13 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="cosim: %(levelname)s: %(name)s: %(message)s")
     from cosim.errors import CosimError, RunTimeout
+    from cosim.fmubuild.reporting import reporting
     from cosim.runtime.guard import InterruptOnSignals
+    from cosim.runtime.progress import PreparationLines
 
-    try:
-        with InterruptOnSignals():  # SIGTERM and SIGHUP unwind as Ctrl-C does: temporary folders are removed
+    lines = PreparationLines(f"cosim {args.command}", enabled=not getattr(args, "quiet", False))
+    try:  # SIGTERM and SIGHUP unwind as Ctrl-C does (temporary folders are removed); builds say what they do
+        with InterruptOnSignals(), lines, reporting(lines):
             return args.func(args)
     except CosimError as exc:
         print(f"cosim {args.command}: error: {exc}", file=sys.stderr)

@@ -25,6 +25,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -45,6 +46,7 @@ from cosim.fmubuild.modeldescription import (
 )
 from cosim.fmubuild.platforms import Platform, native_platform, resolve_platforms
 from cosim.fmubuild.reader import load_definition
+from cosim.fmubuild.reporting import report
 
 FMIVersion = Literal[1, 2, 3]
 
@@ -320,6 +322,8 @@ def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
     if not force and _up_to_date(t, platforms):
         return BuildResult(t.definition.name, t.fmi_version, t.path, False, t.input_hash, t.group, t.interface)
     stamp = _hash_file(t.path)
+    started = time.perf_counter()
+    report(f"{t.path.name}: building for {', '.join(p.name for p in platforms)}")
     with scratch.temporary(f"cosim-fmu-{t.definition.name}-") as tmp:
         stage = Path(tmp)
         for name, content in t.files.items():
@@ -333,6 +337,7 @@ def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
         stamp.unlink(missing_ok=True)
         os.replace(partial, t.path)
     stamp.write_text(t.input_hash + "\n" + _platform_record(platforms) + "\n")
+    report(f"{t.path.name}: built in {time.perf_counter() - started:.1f} s")
     return BuildResult(t.definition.name, t.fmi_version, t.path, True, t.input_hash, t.group, t.interface)
 
 
@@ -349,13 +354,13 @@ def _compile_platforms(t: _Target, cc: str, stage: Path, platforms: tuple[Platfo
         binary = f"binaries/{folder}/{t.definition.name}{group[0].extension}"
         (stage / binary).parent.mkdir(parents=True)
         if len(group) == 1:
-            _compile(t, cc, stage, stage / binary, group[0])
+            _compile_reported(t, cc, stage, stage / binary, group[0], len(platforms) > 1)
         else:
             slices = []
             for p in group:
                 thin = stage / "thin" / p.name / Path(binary).name
                 thin.parent.mkdir(parents=True)
-                _compile(t, cc, stage, thin, p)
+                _compile_reported(t, cc, stage, thin, p, True)
                 slices.append(thin.read_bytes())
             (stage / binary).write_bytes(fat_macho(slices))
         clean_side_files(stage / binary)
@@ -371,6 +376,16 @@ def _check_binaries(t: _Target, stage: Path, binaries: list[str]) -> None:
         problems += check_binary(stage / binary, binary.split("/")[1], t.fmi_version)
     if problems:
         raise FMUBuildError(f"{t.path.name}: the binaries are not loadable as built:\n  " + "\n  ".join(problems))
+
+
+def _compile_reported(t: _Target, cc: str, stage: Path, output: Path, target: Platform, each: bool) -> None:
+    """:func:`_compile`, with a line as it starts and ends when ``each`` (an FMU of several platforms)."""
+    started = time.perf_counter()
+    if each:
+        report(f"{t.path.name}: compiling for {target.name}")
+    _compile(t, cc, stage, output, target)
+    if each:
+        report(f"{t.path.name}: {target.name} compiled in {time.perf_counter() - started:.1f} s")
 
 
 def _compile(t: _Target, cc: str, stage: Path, output: Path, target: Platform | None = None) -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from typing import TextIO
 
@@ -94,3 +95,52 @@ class Progress:
 
     def _line(self, text: str) -> None:
         print(f"{self.label}: {text}", file=self.stream, flush=True)
+
+
+class PreparationLines:
+    """The lines of a long preparation (FMU builds: :mod:`cosim.fmubuild.reporting`) on
+    ``stream``, as plain lines on a terminal and in a log alike: each message as ``label:
+    message`` when it is said, and while nothing new is said for :func:`interval` seconds (one
+    zig compile can take minutes), ``label: still working on <the last message> (N s)``.
+    A context manager: the reminder thread starts with the first message (a command that builds
+    nothing starts no thread) and stops when the block ends; ``enabled=False`` prints nothing."""
+
+    def __init__(self, label: str, enabled: bool = True, stream: TextIO | None = None):
+        self.label, self.enabled = label, enabled
+        self.stream = stream if stream is not None else sys.stderr
+        self._last, self._said = "", time.perf_counter()  # the last message and when it was said
+        self._reminded = self._said  # when the last line (a message or a reminder) was printed
+        self._done = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def __call__(self, message: str) -> None:
+        if not self.enabled:
+            return
+        self._last, self._said = message, time.perf_counter()
+        self._reminded = self._said
+        self._print(message)
+        if self._thread is None and not self._done.is_set():
+            self._thread = threading.Thread(target=self._remind, name="cosim-preparation-lines", daemon=True)
+            try:
+                self._thread.start()
+            except RuntimeError:  # no thread to be had (a memory limit): the lines without reminders
+                pass
+
+    def __enter__(self) -> PreparationLines:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self._done.set()
+
+    def _remind(self) -> None:
+        while not self._done.wait(min(1.0, interval())):
+            now = time.perf_counter()
+            if self._last and now - self._reminded >= interval():
+                self._reminded = now
+                self._print(f"still working on {self._last} ({_seconds(now - self._said)})")
+
+    def _print(self, text: str) -> None:
+        try:
+            print(f"{self.label}: {text}", file=self.stream, flush=True)
+        except (OSError, ValueError):  # a closed stderr: the build goes on
+            pass

@@ -200,3 +200,44 @@ def test_export_ssp_warns_of_an_fmu_built_for_one_platform_only(cross_build, bui
         message = ("VehicleLongitudinal.fmu has binaries for linux64 only; partners on other platforms must "
                    "compile its sources (for cosim's plants: cosim build-fmus --platforms all)")
         assert (message in report.warnings) == warned, report.warnings
+
+
+BUILD_INTO = """import sys
+from pathlib import Path
+
+import cosim.resources as resources
+
+resources.build_dir = lambda: Path(sys.argv[1])  # this test's folder, not the checkout's fmus/build
+from cosim.cli import main
+
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def test_a_cross_build_says_what_it_builds_in_a_log(tmp_path):
+    """Issue 25 item 13: ``build-fmus --platforms`` (and every export, which builds the same way)
+    prints a line as each FMU and each platform's compile starts and ends, plain lines in a log:
+    a real process whose stderr is a pipe, one platform beside this machine's."""
+    require_module("ziglang", "cross-compiling the FMUs")
+    require_module("lief", "checking the cross-built binaries")
+    import os
+
+    done = subprocess.run([sys.executable, "-c", BUILD_INTO, str(tmp_path / "build"), "build-fmus",
+                           "VehicleLongitudinal", "--platforms", "native,aarch64-linux"],
+                          capture_output=True, text=True, timeout=900, cwd=ROOT,
+                          env={**os.environ, "COSIM_PROGRESS_INTERVAL": "2"})
+    assert done.returncode == 0, done.stderr
+    lines = done.stderr.splitlines()
+    for fmu in ("VehicleLongitudinal.fmu", "VehicleLongitudinal-fmi3.fmu"):
+        said = [line for line in lines if line.startswith(f"cosim build-fmus: {fmu}: ")]
+        assert said[0] == f"cosim build-fmus: {fmu}: building for x86_64-linux, aarch64-linux", said
+        steps = [line.split(": ", 2)[2].split(" compiled in ")[0].split(" in ")[0] for line in said
+                 if "still working" not in line]
+        assert steps == ["building for x86_64-linux, aarch64-linux", "compiling for x86_64-linux", "x86_64-linux",
+                         "compiling for aarch64-linux", "aarch64-linux", "built"], said
+    assert "\r" not in done.stderr and "\x1b" not in done.stderr  # a log: no bar redrawn
+    assert (tmp_path / "build" / "VehicleLongitudinal.fmu").is_file()
+    again = subprocess.run([sys.executable, "-c", BUILD_INTO, str(tmp_path / "build"), "build-fmus",
+                            "VehicleLongitudinal", "--platforms", "native,aarch64-linux"],
+                           capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert again.returncode == 0 and again.stderr == ""  # up to date: nothing to say

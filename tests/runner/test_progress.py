@@ -60,3 +60,26 @@ def test_on_a_terminal_it_is_a_bar():
         shown += chunk
     os.close(master)
     assert b"\r" in shown and b"demo:" in shown and b"/100 [" in shown  # tqdm redraws in place
+
+
+def test_a_long_preparation_reminds_the_log_that_it_is_still_working(monkeypatch):
+    """Issue 25 item 13: one compile can take minutes; while nothing new is said for
+    COSIM_PROGRESS_INTERVAL seconds, a line says what is still in progress."""
+    import io
+
+    from cosim.runtime.progress import PreparationLines
+
+    monkeypatch.setenv("COSIM_PROGRESS_INTERVAL", "0.2")
+    stream = io.StringIO()
+    with PreparationLines("cosim export-ssp", stream=stream) as lines:
+        lines("Plant.fmu: compiling for aarch64-linux")
+        deadline = time.monotonic() + 30
+        while "still working" not in stream.getvalue() and time.monotonic() < deadline:
+            time.sleep(0.05)
+    first, *more = stream.getvalue().splitlines()
+    assert first == "cosim export-ssp: Plant.fmu: compiling for aarch64-linux"
+    assert more and more[0].startswith("cosim export-ssp: still working on Plant.fmu: compiling for aarch64-linux (")
+    quiet = io.StringIO()
+    with PreparationLines("cosim x", enabled=False, stream=quiet) as lines:
+        lines("nothing")
+    assert quiet.getvalue() == ""
