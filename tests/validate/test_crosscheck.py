@@ -149,3 +149,23 @@ def test_a_suite_criterion_can_require_that_no_participant_ended_the_run_early(z
     status = {v.run: v.status for v in result.verdicts}
     assert sorted(status.values()) == ["fail", "pass"], status
     assert next(s for r, s in status.items() if "0.5" in r) == "fail"
+
+
+@pytest.mark.parametrize("name, kind", [("crosscheck.md", "file"), ("junit.xml", "dangling"),
+                                        ("results", "folder"), ("runs", "dangling")])
+def test_the_cross_check_writes_nothing_through_a_link_in_its_folder(zoo_tree, tmp_path, capsys, name, kind):
+    """Issue 25 item 8: a link at a report or a folder of OUT is refused by name; its target stays."""
+    import os
+
+    _one_case(zoo_tree, tmp_path, "ZooFeedthrough")
+    outside = tmp_path / "outside"
+    (outside / "folder").mkdir(parents=True)
+    (outside / "victim").write_text("precious")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / name).symlink_to({"file": outside / "victim", "dangling": outside / "absent",
+                             "folder": outside / "folder"}[kind])
+    assert main(["crosscheck", str(tmp_path / "tree"), "--out", str(out), "--quiet"]) == 1
+    assert f"cannot write {out / name}: it is a symbolic link" in capsys.readouterr().err
+    assert (outside / "victim").read_text() == "precious" and not os.path.lexists(outside / "absent")
+    assert list((outside / "folder").iterdir()) == []
