@@ -297,3 +297,15 @@ def test_cosim_diff_checks_the_plot_path_before_comparing(two_runs, tmp_path):
         diff_results(a, shifted, None, 1e-3, 1e-6, 0.0, plot=tmp_path / "x.svg")
     assert run("diff", str(a), str(shifted), "--plot", str(tmp_path / "ok.png")).returncode == 1
     assert (tmp_path / "ok.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("option, value", [("--rel", "nan"), ("--abs", "-1"), ("--time", "inf"), ("--rel", "x")])
+def test_cosim_diff_refuses_a_band_width_that_is_no_width(two_runs, option, value):
+    """A width that is NaN, negative or infinite would make every sample pass or none: a usage
+    error (exit 2) naming the option, before anything is read."""
+    from cosim_process import run
+
+    a, b = two_runs
+    result = run("diff", str(a), str(b), option, value)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert f"argument {option}:" in result.stderr
