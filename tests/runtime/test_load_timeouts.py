@@ -68,6 +68,24 @@ def test_reading_a_huge_model_description_ends_at_the_timeout(huge_fmu, tmp_path
                                    f"and its FMUs)")
 
 
+def test_reading_an_ssp_of_huge_components_ends_at_the_timeout(huge_fmu, tmp_path):
+    """The SSP reader, which reads every component's model description, is under the guard too."""
+    components = "".join(f'<ssd:Component name="c{i}" source="resources/Huge.fmu"/>' for i in range(3))
+    ssd = (f'<?xml version="1.0" encoding="UTF-8"?>\n<ssd:SystemStructureDescription '
+           f'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" name="huge">'
+           f'<ssd:System name="top"><ssd:Elements>{components}</ssd:Elements></ssd:System>'
+           f'<ssd:DefaultExperiment startTime="0" stopTime="1"/></ssd:SystemStructureDescription>')
+    archive = tmp_path / "huge.ssp"
+    with zipfile.ZipFile(archive, "w") as ssp:
+        ssp.writestr("SystemStructure.ssd", ssd)
+        ssp.write(huge_fmu, "resources/Huge.fmu")
+    started = time.monotonic()
+    done = run("run", str(archive), "--step", "0.1", "--timeout", "1", "--out", str(tmp_path / "out"))
+    assert time.monotonic() - started < 1 + 2 + 4
+    assert done.returncode == 1
+    assert "timeout: the run took longer than 1 s (reading the run and its FMUs)" in done.stderr
+
+
 def test_a_suite_s_run_counts_loading_its_fmus_against_its_timeout(huge_fmu, built_fmus, tmp_path):
     (tmp_path / "base.yaml").write_text(open(huge_run(tmp_path, built_fmus["VehicleLongitudinal"])).read())
     suite = tmp_path / "suite.yaml"
