@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import numbers
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -66,7 +67,7 @@ class Range:
 
     def contains(self, value: float) -> bool:
         """Whether ``value`` (an int or a float; NaN never) lies in the range."""
-        if isinstance(value, float) and math.isnan(value):
+        if value != value:  # NaN, of any float type (numpy's scalars too)
             return False
         above = value >= self.low if self.low_closed else value > self.low
         below = value <= self.high if self.high_closed else value < self.high
@@ -142,10 +143,10 @@ def value_problem(name: str, value: Any, allowed: Range) -> str | None:
     (a tuple's elements one by one); None, booleans, strings and other values pass."""
     items = value if isinstance(value, (tuple, list)) else (value,)
     for index, item in enumerate(items):
-        if isinstance(item, bool) or not isinstance(item, (int, float)) or allowed.contains(item):
-            continue
+        if isinstance(item, bool) or not isinstance(item, numbers.Real) or allowed.contains(item):
+            continue  # numbers.Real: numpy's scalars too (np.float32('nan') is no float)
         where = f"{name}[{index}]" if isinstance(value, (tuple, list)) else name
         why = f" ({allowed.why})" if allowed.why else ""
-        return (f"parameter '{where}' must be {allowed.describe(isinstance(item, int))}, "
+        return (f"parameter '{where}' must be {allowed.describe(isinstance(item, numbers.Integral))}, "
                 f"got {shown(item)}{why}")
     return None

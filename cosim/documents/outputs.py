@@ -93,7 +93,7 @@ def open_descriptor(path: Path | str, read: bool = False, truncate: bool = True)
     is not a regular file there."""
     path = Path(path)
     flags = (os.O_RDWR if read else os.O_WRONLY) | os.O_CREAT | _NOFOLLOW | _NONBLOCK | _CLOEXEC
-    flags |= (os.O_TRUNC if truncate else 0) | getattr(os, "O_BINARY", 0)
+    flags |= getattr(os, "O_BINARY", 0)  # truncated only once it is known to be ours alone
     if not _NOFOLLOW:  # pragma: no cover - Windows: no O_NOFOLLOW, check before
         refuse_link(path)
     try:
@@ -102,6 +102,8 @@ def open_descriptor(path: Path | str, read: bool = False, truncate: bool = True)
         raise _open_error(path, exc) from None
     try:
         _regular_file(path, fd)
+        if truncate:
+            os.ftruncate(fd, 0)
     except BaseException:
         os.close(fd)
         raise
@@ -129,10 +131,16 @@ def _open_error(path: Path, exc: OSError) -> ResultsWriteError:
 
 
 def _regular_file(path: Path, fd: int) -> None:
-    """Refuse what is not a regular file (a named pipe, a device); clear O_NONBLOCK again."""
-    mode = os.fstat(fd).st_mode
-    if not stat.S_ISREG(mode):
+    """Refuse what is not a regular file (a named pipe, a device) and a file that has other names
+    (a hard link: writing it would change the file under its other name, e.g. in a snapshot made
+    with ``cp -al``); clear O_NONBLOCK again."""
+    status = os.fstat(fd)
+    if not stat.S_ISREG(status.st_mode):
         raise ResultsWriteError(path, OSError(0, _NOT_REGULAR))
+    if status.st_nlink > 1:
+        raise ResultsWriteError(path, OSError(0, f"it is one of {status.st_nlink} names of one file (a hard link); "
+                                                 f"cosim writes nothing another name shares: remove it or choose "
+                                                 f"another folder"))
     if _NONBLOCK:
         import fcntl
 

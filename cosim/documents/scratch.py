@@ -11,10 +11,12 @@ in the temporary directory (``TMPDIR``), registered, and removed:
   ``atexit``): the guard calls :func:`remove_all` itself.
 
 A process killed with SIGKILL (or one that crashes in C) removes nothing. Each folder therefore
-holds a marker, ``.cosim-owner`` (host name and pid of its maker); the first folder a later
-process makes sweeps the temporary directory once (:func:`sweep_stale`) and removes the
-``cosim-*`` folders of its user whose maker ran on this host and no longer exists. A folder of
-a live process, of another user or of another host is never touched.
+holds a marker, ``.cosim-owner`` (host name, pid and start time of its maker, the folder's own
+path); the first folder a later process makes sweeps the temporary directory once
+(:func:`sweep_stale`) and removes the ``cosim-*`` folders of its user whose maker ran on this host
+and no longer exists (its pid gone, or taken by a process that started later). A folder of a live
+process, of another user or of another host is never touched, nor a copy or a moved folder (the
+path in its marker is not its own).
 """
 
 from __future__ import annotations
@@ -48,7 +50,9 @@ def temporary_folder(prefix: str) -> Path:
     folder = Path(tempfile.mkdtemp(prefix=prefix))
     with _lock:
         _made[folder] = os.getpid()
-    (folder / OWNER_FILE).write_text(json.dumps({"host": socket.gethostname(), "pid": os.getpid()}))
+    owner = {"host": socket.gethostname(), "pid": os.getpid(), "started": _start_time(os.getpid()),
+             "folder": str(folder)}
+    (folder / OWNER_FILE).write_text(json.dumps(owner))
     return folder
 
 
@@ -102,13 +106,16 @@ def sweep_stale() -> list[Path]:
             owner = json.loads((Path(entry.path) / OWNER_FILE).read_text())
         except (OSError, ValueError):
             continue  # no marker: not a folder this scheme made, left alone
-        if isinstance(owner, dict) and owner.get("host") == host and _dead(owner.get("pid")):
+        if (isinstance(owner, dict) and owner.get("host") == host and owner.get("folder") == entry.path
+                and _dead(owner.get("pid"), owner.get("started"))):
             shutil.rmtree(entry.path, ignore_errors=True)
             removed.append(Path(entry.path))
     return removed
 
 
-def _dead(pid) -> bool:
+def _dead(pid, started) -> bool:
+    """The maker ``pid`` (which started at ``started``, its start time in clock ticks) is gone: no
+    such process, a zombie, or another process that has its pid now."""
     if not isinstance(pid, int) or pid <= 0 or pid == os.getpid():
         return False
     try:
@@ -117,7 +124,16 @@ def _dead(pid) -> bool:
         return True
     except OSError:  # exists (another user's), or cannot tell
         return False
-    return _zombie(pid)
+    now = _start_time(pid)
+    return _zombie(pid) or (started is not None and now is not None and now != started)
+
+
+def _start_time(pid: int) -> int | None:
+    """When process ``pid`` started (clock ticks since boot, /proc/PID/stat field 22), or None."""
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19])
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def _zombie(pid: int) -> bool:

@@ -38,6 +38,7 @@ from typing import Any
 from cosim.documents import scratch
 from cosim.documents.outputs import check_output_file, output_folder, replace_bytes, temporary_name
 from cosim.errors import CosimError
+from cosim.master.values import shown
 
 SLAVE_MODULE = "cosim_controller_{name}"  # one module name per controller: pythonfmu imports the
 # FMU's slave module by name, so two different controller FMUs in one process must not share one
@@ -303,8 +304,7 @@ def parse_assignments(items) -> dict[str, Any]:
     for item in items or []:
         key, eq, raw = item.partition("=")
         if not eq or not key.strip():
-            shown = item if len(item) <= 60 else f"{item[:40]}... ({len(item)} characters)"
-            problems.append(Problem("--set", None, "", f"'{shown}': expected NAME=VALUE"))
+            problems.append(Problem("--set", None, "", f"{shown(item)}: expected NAME=VALUE"))
             continue
         try:
             value = parse_set_value(raw, key.strip())  # its message: "NAME: cannot read the value ..."

@@ -89,6 +89,11 @@ def foreign_code_folder(folder, inside: bool = True) -> None:
         _foreign_folders.discard(path)
 
 
+def embedded_python() -> bool:
+    """True once an FMU whose calls run Python (a PythonFMU) has been loaded in this process."""
+    return bool(_foreign_folders)
+
+
 def callback(function: Callable) -> Callable:
     """Mark ``function`` as called back from a participant's C code (decorator)."""
     _callback_codes.add(function.__code__)

@@ -435,7 +435,6 @@ class CompiledLoop:
                 return
             if code in (CHUNK_FULL, STOP):
                 shield.raise_if_stop_requested()
-                shield.STOP_FLAG.value = 0  # a flag without a request (it was taken up in Python)
                 continue
             if code == PYTHON_UNIT:
                 self._python_unit(execution)

@@ -154,17 +154,20 @@ class Execution:
             self.initialize()
             self.initialize_seconds = time.perf_counter() - started
             compiled, self.loop_engine = self._compiled_loop()
-            if compiled is not None:
-                self.compiled = compiled
-                try:
-                    compiled.run(self, progress)
-                finally:
-                    self.compiled = None
-            while self.step_count < self.total_steps and self.termination is None:
-                shield.raise_if_stop_requested()  # the run guard's stop, at a step's boundary
-                self.step()
-                if progress is not None:
-                    progress(self.step_count)
+            with shield.STEPPING:  # the run guard's stop waits for the next step (shield.request_stop)
+                if compiled is not None:
+                    self.compiled = compiled
+                    try:
+                        compiled.run(self, progress)
+                    finally:
+                        self.compiled = None
+                requested = shield.requested
+                while self.step_count < self.total_steps and self.termination is None:
+                    if requested:
+                        shield.raise_if_stop_requested()
+                    self.step()
+                    if progress is not None:
+                        progress(self.step_count)
         except BaseException as exc:
             error = exc
             raise
@@ -178,16 +181,20 @@ class Execution:
         crash or an ``exit()`` inside an FMU's terminate or free loses no row. Raises the first
         failure of these when the run itself had none."""
         failure: BaseException | None = None
-        for observer in self.observers:
-            try:
-                observer.simulation_ended(error)
-            except Exception as exc:
-                failure = failure or exc
         try:
-            if self.stepping_ended is not None:
-                self.stepping_ended(error or failure)
-        except Exception as exc:
-            failure = failure or exc
+            with shielded():  # the last rows and run.json whole: an interrupt waits, no timeout fires
+                for observer in self.observers:
+                    try:
+                        observer.simulation_ended(error)
+                    except Exception as exc:
+                        failure = failure or exc
+                try:
+                    if self.stepping_ended is not None:
+                        self.stepping_ended(error or failure)
+                except Exception as exc:
+                    failure = failure or exc
+        except KeyboardInterrupt as held:  # a signal held in the section: the participants still end
+            failure = held
         try:
             self.algorithm.terminate(failed=error is not None or failure is not None)
         except Exception as exc:

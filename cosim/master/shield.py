@@ -72,27 +72,44 @@ def active() -> bool:
 # code inside an FMU call: a PythonFMU's slave would catch it and return fmi2Fatal, or crash), the
 # run guard asks for a stop instead: the stepping loops look at the request before every macro
 # step, the Python loop here, the compiled loop through :data:`STOP_FLAG` (a C int it reads).
+# :data:`stepping` says whether a stepping loop runs (only then does a request reach a step).
 
 STOP_FLAG = ctypes.c_int32(0)
-_requested: list[BaseException] = []
+requested: list[BaseException] = []  # the stop asked for (one at most); read inline by the loops
+stepping = [False]  # a stepping loop runs in the main thread
+
+
+class _Stepping:
+    """While the block runs, a stepping loop looks at :data:`requested` before every step."""
+
+    __slots__ = ()
+
+    def __enter__(self) -> None:
+        stepping[0] = True
+
+    def __exit__(self, *exc_info) -> None:
+        stepping[0] = False
+
+
+STEPPING = _Stepping()
 
 
 def request_stop(error: BaseException) -> None:
     """Raise ``error`` in the run's thread before its next macro step."""
-    if not _requested:
-        _requested.append(error)
+    if not requested:
+        requested.append(error)
     STOP_FLAG.value = 1
 
 
 def raise_if_stop_requested() -> None:
-    """Raise the requested stop, if any (called by the stepping loops between steps)."""
-    if _requested:
-        error = _requested.pop()
-        STOP_FLAG.value = 0
-        raise error
-
-
-def clear_stop() -> None:
-    """Forget a request the run did not take up (it ended first)."""
-    _requested.clear()
+    """Raise the requested stop, if any (called by the stepping loops between steps). The flag is
+    cleared first: a request made meanwhile keeps its flag, so the compiled loop stops again."""
     STOP_FLAG.value = 0
+    if requested:
+        raise requested.pop()
+
+
+def take_stop() -> BaseException | None:
+    """The requested stop that no step took up (the block ended first), cleared."""
+    STOP_FLAG.value = 0
+    return requested.pop() if requested else None

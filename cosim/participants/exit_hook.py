@@ -4,10 +4,13 @@ An FMU that calls ``exit(0)`` (or ``_exit``, ``_Exit``, ``quick_exit``) inside a
 ends the process with status 0: a CI job would see a passed run whose results stop half-way. On
 Linux, after fmpy has loaded an FMU's shared library, :func:`redirect_exits` rewrites the
 library's own bindings of those functions, the slots its relocations fill (``R_*_JUMP_SLOT`` of
-the PLT, ``R_*_GLOB_DAT`` and absolute pointers of the GOT), to point at a ctypes callback. The
-callback names the FMI call in progress and hands over to
-:func:`cosim.master.exits.participant_exited`, which keeps the rows, writes run.json
-``crashed`` and ends the process with exit code 1.
+the PLT, ``R_*_GLOB_DAT`` and absolute pointers of the GOT), to point at small C functions of the
+compiled loop library (``cosim_exit_redirect``). In cosim's own process they call back into
+Python, which names the FMI call in progress and hands over to
+:func:`cosim.master.exits.participant_exited`: it keeps the rows, writes run.json ``crashed`` and
+ends the process with exit code 1. In a child process the FMU forked they do what the FMU asked,
+in C (the child's exit status is the FMU's business, and Python could deadlock there). Without
+that library the slots point at ctypes callbacks, which cannot tell a forked child.
 
 The library's dynamic section, relocation and symbol tables are read in memory through the
 link map ``dlinfo`` gives; a slot in a read-only page (RELRO) is made writable for the store and
@@ -79,9 +82,10 @@ def _libc():
     return libc, dlinfo, _ADDRESS_RELOCATIONS[machine]
 
 
-def redirect_exits(library: ctypes.CDLL, participant: str) -> int:
+def redirect_exits(library: ctypes.CDLL) -> int:
     """Point the exit functions that FMU binary ``library`` binds at cosim's handler; the number
-    of slots redirected (0 where this is not supported, see the module docstring)."""
+    of slots redirected (0 where this is not supported, see the module docstring). The handler
+    names the participant and call from the call in progress (:mod:`cosim.master.calls`)."""
     found = _libc()
     handle = getattr(library, "_handle", None)
     if found is None or not handle:
@@ -91,9 +95,8 @@ def redirect_exits(library: ctypes.CDLL, participant: str) -> int:
     if dlinfo(handle, _RTLD_DI_LINKMAP, ctypes.byref(link_map)) != 0 or not link_map:
         return 0
     slots = _exit_slots(link_map.contents, relocation_types)
-    for slot, name in slots:
-        _store(libc, slot, _callback(name.decode(), participant))
-    return len(slots)
+    targets = _targets() if slots else {}
+    return sum(_store(libc, slot, targets[name]) for slot, name in slots)
 
 
 def _dynamic(link_map: _LinkMap) -> dict[int, int]:
@@ -147,28 +150,60 @@ def _protection(address: int) -> int | None:
     return None
 
 
-def _store(libc, slot: int, target: int) -> None:
-    """Store the address ``target`` in the pointer slot, through a read-only page if need be."""
+def _store(libc, slot: int, target: int) -> bool:
+    """Store the address ``target`` in the pointer slot, through a read-only page if need be
+    (protected again as it was); False, and the slot left as it is, where that cannot be done."""
     page_size = mmap.PAGESIZE
     page = slot & ~(page_size - 1)
     protection = _protection(slot)
-    writable = protection is not None and protection & _PROT["w"]
+    if protection is None:
+        return False  # not in a mapping of this process: never touched
+    writable = protection & _PROT["w"]
     if not writable and libc.mprotect(page, page_size, _PROT["r"] | _PROT["w"]) != 0:
-        return  # left as it is: the FMU's exit then ends the process (cosim run --isolate reports it)
+        return False  # the FMU's exit then ends the process (cosim run --isolate reports it)
     ctypes.c_void_p.from_address(slot).value = target
-    if not writable and protection is not None:
+    if not writable:
         libc.mprotect(page, page_size, protection)
+    return True
 
 
-def _callback(exit_function: str, participant: str) -> int:
-    """The address of a C function ``void f(int status)`` that ends the process as cosim does."""
-    @callback
-    def exited(status: int) -> None:
-        participant_exited(exit_function, status, participant, _fmi_function(sys._getframe()))
+# The kind codes of cosim_exit_redirect (fmus/loop/cosim_loop.c), in order.
+_KINDS = (b"exit", b"_exit", b"_Exit", b"quick_exit")
+_HANDLER_TYPE = ctypes.CFUNCTYPE(None, ctypes.c_int, ctypes.c_int)
 
-    function = _EXIT_TYPE(exited)
-    _callbacks.append(function)
-    return ctypes.cast(function, ctypes.c_void_p).value
+
+@callback
+def _exited(kind: int, status: int) -> None:
+    """An FMU called exit function ``kind`` with ``status`` (in cosim's own process)."""
+    participant_exited(_KINDS[kind].decode(), status, None, _fmi_function(sys._getframe()))
+
+
+@lru_cache(maxsize=1)
+def _targets() -> dict[bytes, int]:
+    """Where an FMU's exit bindings are pointed: the compiled loop library's C functions, which
+    hand the call to :func:`_exited` in this process and do what the FMU asked in a child it
+    forked (no Python there, where the GIL may be held by a thread the child does not have); else,
+    without that library, ctypes callbacks straight to :func:`_exited`."""
+    from cosim.master.compiled import load_library
+
+    handler = _HANDLER_TYPE(_exited)
+    _callbacks.append(handler)
+    library, _ = load_library()
+    if library is not None and hasattr(library, "cosim_exit_redirect"):
+        library.cosim_exit_redirect.restype = ctypes.c_void_p
+        library.cosim_exit_redirect.argtypes = [ctypes.c_int]
+        library.cosim_exit_handler.argtypes = [_HANDLER_TYPE]
+        library.cosim_exit_handler(handler)  # this process' pid: its exits reach the handler
+        import os
+
+        os.register_at_fork(after_in_child=lambda: library.cosim_exit_handler(handler))  # a Python fork is cosim's
+        return {name: library.cosim_exit_redirect(kind) for kind, name in enumerate(_KINDS)}
+    targets = {}
+    for kind, name in enumerate(_KINDS):
+        function = _EXIT_TYPE(lambda status, kind=kind: _exited(kind, status))
+        _callbacks.append(function)
+        targets[name] = ctypes.cast(function, ctypes.c_void_p).value
+    return targets
 
 
 def _fmi_function(frame) -> str | None:

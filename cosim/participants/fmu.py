@@ -29,7 +29,8 @@ import numpy as np
 
 from cosim.documents import scratch
 from cosim.errors import FMICallError, FMUError, TerminationRequested
-from cosim.master.calls import foreign_code_folder, label_calls
+from cosim.master import exits
+from cosim.master.calls import callback, foreign_code_folder, label_calls
 from cosim.master.participant import Buffers, Variable
 from cosim.participants import fmu_pool
 from cosim.participants.exit_hook import redirect_exits
@@ -53,10 +54,16 @@ _FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated (FMI 1.0 has no such statu
 _DISCARD = 2
 
 
+exits.at_end(scratch.remove_all)  # an exit() inside an FMU ends the process without atexit
+
+
 def _mark_embedded_python(unzip_dir: Path) -> None:
     """Python code that runs inside this FMU's calls, where the run guard raises nothing
-    (:func:`cosim.master.calls.in_foreign_code`): its extraction folder (a PythonFMU's slave is
-    in resources/) and, once, the pythonfmu package such a slave imports."""
+    (:func:`cosim.master.calls.in_foreign_code`), if it has any (Python files in resources/, as a
+    PythonFMU's slave is): its extraction folder and, once, the pythonfmu package such a slave
+    imports."""
+    if not any((unzip_dir / "resources").rglob("*.py")):
+        return  # a binary only: nothing of it is Python
     foreign_code_folder(unzip_dir)
     if not _PYTHONFMU_MARKED:
         import importlib.util
@@ -225,7 +232,7 @@ class FMUParticipant:
                            f"{self._unzip_dir or tempfile.gettempdir()}: {exc.strerror or exc}") from None
         _mark_embedded_python(self._unzip_dir)
         self._fmu = self._load_library()
-        redirect_exits(self._fmu.dll, self.name)  # an exit() inside the FMU never looks like success
+        redirect_exits(self._fmu.dll)  # an exit() inside the FMU never looks like success
         self._instantiate()
         self._instantiated = True
         fmu_pool.note_loaded()
@@ -292,6 +299,7 @@ class FMUParticipant:
         else:
             target = self._keepalive["log_target"]
 
+            @callback
             def log_message(env, status, category, message):
                 target[0](status, category, message)  # the current owner (pooled instances move)
 
@@ -306,6 +314,9 @@ class FMUParticipant:
         from fmpy import calloc, free
 
         if self.fmi_version == 1:
+            from fmpy.fmi1 import printLogMessage
+
+            callback(printLogMessage)  # fmpy's FMI 1.0 logger, which the FMU calls back
             self._guard("fmi1InstantiateSlave", self._fmu.instantiate, "application/x-fmu-sharedlibrary", 0.0,
                         False, False, None, logging_on)
             return

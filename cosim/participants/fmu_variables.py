@@ -161,9 +161,14 @@ def enumeration_problem(mv: ModelVariable, enumerations: Mapping[str, Mapping[st
         if isinstance(v, bool) or v in items.values():
             continue
         if isinstance(v, (str, int)):
-            listed = ", ".join(f"{name} = {number}" for name, number in items.items())
-            return f"'{mv.name}' = {v!r} is not an item of {mv.declared_type} (its items: {listed})"
+            return not_an_item(f"'{mv.name}' = {v!r}", mv.declared_type, items)
     return None
+
+
+def not_an_item(what: str, enumeration: str, items: Mapping[str, int]) -> str:
+    """``"<what> is not an item of <enumeration> (its items: Off = 1, ...)"``."""
+    listed = ", ".join(f"{name} = {number}" for name, number in items.items())
+    return f"{what} is not an item of {enumeration} (its items: {listed})"
 
 
 def array_value_problem(mv: ModelVariable, shape: tuple[int, ...], value: Any, fmi_version: int) -> str | None:

@@ -11,7 +11,12 @@ from cosim.master.participant import Variable
 from cosim.master.values import value_problem
 from cosim.participants.fmi_rules import start_value_problem
 from cosim.participants.fmu_archive import FMUInfo
-from cosim.participants.fmu_variables import Layout, array_value_problem, enumeration_problem
+from cosim.participants.fmu_variables import (
+    Layout,
+    array_value_problem,
+    enumeration_problem,
+    flat_values,
+)
 
 
 def check_start_value(variable: Variable, value: Any, fmi_version: int = 2) -> str | None:
@@ -62,8 +67,9 @@ def start_value_problems(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, 
         if name in structural:
             continue
         base = info.model_variables.get(name.split("[")[0])
-        if base is not None and enumeration_problem(base, info.enumerations, value):
-            problems[name] = enumeration_problem(base, info.enumerations, value)
+        item_problem = enumeration_problem(base, info.enumerations, value) if base is not None else None
+        if item_problem:
+            problems[name] = item_problem
             continue
         mv = info.model_variables.get(name)
         if mv is not None and mv.is_array:
@@ -75,13 +81,7 @@ def start_value_problems(info: FMUInfo, values: Mapping[str, Any]) -> dict[str, 
         else:
             problem = f"no variable named '{name}'"
         if not problem and base is not None:
-            problem = next(filter(None, map(base.bound_problem, _flat(value))), None)
+            problem = next(filter(None, map(base.bound_problem, flat_values(value))), None)
         if problem:
             problems[name] = problem
     return problems
-
-
-def _flat(value: Any) -> list:
-    if isinstance(value, (list, tuple)):
-        return [x for item in value for x in _flat(item)]
-    return [value]

@@ -26,7 +26,6 @@ cancels the hard stop. Used as a context manager around the stepping of one run.
 from __future__ import annotations
 
 import ctypes
-import os
 import signal
 import socket
 import sys
@@ -37,7 +36,14 @@ from collections.abc import Callable
 from cosim.documents import scratch
 from cosim.errors import RunInterrupted, RunTimeout
 from cosim.master import exits, shield
-from cosim.master.calls import call_in_progress, in_foreign_code, in_python_participant
+from cosim.master.calls import (
+    call_in_progress,
+    embedded_python,
+    in_foreign_code,
+    in_python_participant,
+)
+
+exits.at_end(scratch.remove_all)  # os._exit runs no atexit: an SSP's, an FMU's folders go before it
 
 _HANDLED_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
 
@@ -49,11 +55,13 @@ def _raise_in_thread(thread_id: int, exception: type[BaseException] | None) -> N
 
 
 def _interrupted(signum: int, frame) -> None:
-    """SIGTERM and SIGHUP: RunInterrupted, held inside a shielded section; while Python code runs
-    inside an FMU call (a PythonFMU's slave, which would catch it), before the next step."""
+    """SIGTERM and SIGHUP: RunInterrupted, held inside a shielded section. While Python code runs
+    inside an FMU call (a PythonFMU's slave, which would catch it), or a stepping loop runs (the
+    rows the compiled loop recorded are taken up between its return and the next step), the run
+    stops before its next step instead; a controller's Python code is interrupted at once."""
     name = signal.Signals(signum).name
     error = RunInterrupted(name, 128 + signum)
-    if in_foreign_code(frame):
+    if in_foreign_code(frame) or (shield.stepping[0] and not in_python_participant(frame)):
         shield.request_stop(error)
     elif not shield.hold(error):  # inside a shielded section it is raised when the section ends
         raise error
@@ -134,7 +142,9 @@ class RunGuard:
         if self._thread is not None:
             self._thread.join()
         self._restore_signals()
-        shield.clear_stop()
+        held = shield.take_stop()
+        if exc is None and isinstance(held, KeyboardInterrupt):  # a signal no step took up: never lost
+            raise held
         fired = self.fired
         if exc is not None and exc is not fired and (isinstance(exc, RunTimeout) and isinstance(fired, RunTimeout)
                                                      or isinstance(exc, KeyboardInterrupt)
@@ -192,23 +202,36 @@ class RunGuard:
     def _in_progress(self) -> tuple[tuple[str, str] | None, str]:
         """The labelled call in progress, and how the run's thread may be interrupted now:
         ``"raise"`` (an asynchronous exception: it runs Python code of cosim's or a controller's),
-        ``"step"`` (at the next step: it may be in, or about to enter, an FMU call, where an FMU
-        that embeds Python would catch the exception) or ``"wait"`` (Python inside an FMU call,
-        outside a stepping loop: raised once the call has returned)."""
+        ``"step"`` (a stepping loop runs: before the next step, as it may be in, or about to
+        enter, an FMU call, where an FMU that embeds Python would catch the exception) or
+        ``"wait"`` (outside the stepping, in an FMU's Python or in a call of a process that has
+        loaded such an FMU: raised once the call has returned). An exception raised while a C
+        FMU runs waits for the call's return by itself."""
         frame = sys._current_frames().get(self._target_id)
-        if self.stepping and not in_python_participant(frame):
+        found = call_in_progress(frame)
+        if in_python_participant(frame):
+            how = "raise"
+        elif self.stepping and shield.stepping[0]:
             how = "step"
+        elif in_foreign_code(frame) or (found is not None and embedded_python()):
+            how = "wait"  # in an FMU's Python, or in a call that may enter it: once the call has returned
         else:
-            how = "wait" if in_foreign_code(frame) else "raise"
-        return call_in_progress(frame), how
+            how = "raise"
+        return found, how
 
     def _deliver(self, how: str) -> None:
-        """Raise the timeout that waited for an FMU's embedded Python to return, once it has."""
-        if self._undelivered is not None and how == "raise":
-            pending, self._undelivered = self._undelivered, None
-            with self._lock:
-                if not self._stopped.is_set():
-                    _raise_in_thread(self._target_id, pending)
+        """Raise the timeout that waited for an FMU call to return, once it has (or, once a
+        stepping loop runs, before its next step)."""
+        if self._undelivered is None or how == "wait":
+            return
+        pending, self._undelivered = self._undelivered, None
+        with self._lock:
+            if self._stopped.is_set():
+                return
+            if how == "step":
+                shield.request_stop(self.fired)
+            else:
+                _raise_in_thread(self._target_id, pending)
 
     def _watch(self) -> None:
         deadline_at: float | None = None  # when the fired exception must have been taken up
@@ -226,6 +249,8 @@ class RunGuard:
                 name = signal.Signals(signum).name
                 self.fired = RunInterrupted(name, 128 + signum, *(in_progress or (None, None)), t)
                 deadline_at = now + self.grace  # the Python handler raises it if the thread runs Python
+                if self.stepping and shield.stepping[0]:
+                    shield.request_stop(self.fired)  # the compiled loop runs no Python handler: stop at its next step
             key = (in_progress, step)
             if key != call_key:
                 call_key, call_since = key, now
@@ -257,14 +282,13 @@ class RunGuard:
                 _raise_in_thread(self._target_id, RunTimeout)
 
     def _hard_stop(self) -> None:
-        exits.ending.acquire()  # one ending per process: an FMU's exit() may be ending it already
+        """End the process (one ending: an FMU's exit() may be ending it already), keeping what
+        the run recorded; the temporary folders go with it (:func:`cosim.master.exits.at_end`)."""
         error = self.fired
         status = "timeout" if isinstance(error, RunTimeout) else "interrupted"
-        if self.hard_stop is not None:
-            self.hard_stop(status, error)
         code = error.exit_code if isinstance(error, RunInterrupted) else 1
-        scratch.remove_all()  # os._exit runs no atexit: the temporary folders go now (an SSP's, an FMU's)
-        os._exit(code)
+        keep = (lambda: self.hard_stop(status, error)) if self.hard_stop is not None else None
+        exits.end_process(code, keep)
 
 
 def preparation_guard(run_timeout: float | None = None, call_timeout: float | None = None,

@@ -177,15 +177,17 @@ def _report_crash(returncode: int, progress: dict[str, Any], dump: str, out: Pat
     phrase, how = how_it_ended(returncode)
     participant, call = _call_in_dump(dump) or (progress.get("participant"), progress.get("call"))
     done = progress.get("steps_done")
-    phase = _phase(out)
+    written = _run_json(out)  # as the child last wrote it
+    phase = written.get("phase")
     start, step = progress.get("start"), progress.get("step_size")
     time = start + done * step if done is not None and start is not None and step else None
     steps, time = position(done, progress.get("total"), time, phase)
     record = crash_record(participant, call, done, time, **how)
     kept = ""
     if out is not None:
-        kept = f"; results so far in {out}" if phase != "terminate" else f"; every row is in {out}"
-        _complete_run_json(out, record, dump)
+        complete = phase == "terminate" and written.get("results_complete") is True
+        kept = f"; every row is in {out}" if complete else f"; results so far in {out}"
+        _complete_run_json(out, written, record, dump)
         _merge_parquet_parts(out)
     ended = "before the run ended" if phase != "terminate" else "while the participants were terminated"
     print(f"cosim run: the run's process {phrase}{in_participant(participant, call)}{steps}, {ended}{kept}",
@@ -195,26 +197,27 @@ def _report_crash(returncode: int, progress: dict[str, Any], dump: str, out: Pat
     return 1
 
 
-def _phase(out: Path | None) -> str | None:
-    """run.json's ``phase`` of a run that did not end itself (``"terminate"``: every step done and
-    every row on disk, the participants were being terminated and freed)."""
+def _run_json(out: Path | None) -> dict[str, Any]:
+    """run.json of a run that did not end itself, as its process last wrote it ({} if none): its
+    ``phase`` (``"terminate"``: every step done, the participants were being terminated and
+    freed) and ``results_complete``."""
     if out is None:
-        return None
+        return {}
     try:
-        return json.loads((out / "run.json").read_text()).get("phase")
-    except (OSError, ValueError, AttributeError):
-        return None
-
-
-def _complete_run_json(out: Path, record: dict[str, Any], dump: str) -> None:
-    path = out / "run.json"
-    try:
-        metadata = json.loads(path.read_text())
+        record = json.loads((out / "run.json").read_text())
     except (OSError, ValueError):
-        metadata = {}
+        return {}
+    return record if isinstance(record, dict) else {}
+
+
+def _complete_run_json(out: Path, metadata: dict[str, Any], record: dict[str, Any], dump: str) -> None:
+    """run.json (``metadata``, as the child last wrote it) completed as a crash with ``record``."""
+    path = out / "run.json"
+    metadata = dict(metadata)
     if metadata.get("status") not in (None, "running"):
         return
-    metadata.update(status="crashed", crash=record, results_complete=metadata.get("phase") == "terminate")
+    metadata.update(status="crashed", crash=record,  # complete only as the child last counted it
+                    results_complete=metadata.get("phase") == "terminate" and metadata.get("results_complete") is True)
     metadata.setdefault("steps_completed", record.get("steps_completed"))
     if dump:
         metadata["crash"]["fault_dump"] = dump.strip().splitlines()[-40:]

@@ -15,6 +15,7 @@ from cosim.description.run import ParticipantSpec, RunSpec, SignalSpec
 from cosim.documents.loader import parse_set_value
 from cosim.errors import ConfigError, Problem, did_you_mean
 from cosim.master.connections import split_signal
+from cosim.master.values import shown
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
@@ -23,8 +24,7 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     key, eq, raw = text.partition("=")
     participant, dot, parameter = key.strip().partition(".")
     if not eq or not dot or not participant or not parameter:
-        shown = text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
-        raise ValueError(f"'{shown}': expected participant.parameter=value")
+        raise ValueError(f"{shown(text)}: expected participant.parameter=value")
     return participant, parameter, parse_set_value(raw, f"{participant}.{parameter}")
 
 

@@ -19,6 +19,7 @@ from cosim.errors import FMUError, did_you_mean
 from cosim.master.values import FMI_TYPES, shown
 from cosim.participants.fmu import FMUParticipant
 from cosim.participants.fmu_archive import FMUInfo, read_fmu_info
+from cosim.participants.fmu_variables import not_an_item
 from cosim.participants.sources import (
     HeldProfile,
     Profile,
@@ -94,9 +95,7 @@ def _check_items(profile, name: str, enumeration: str, items: Mapping[str, int])
     """ValueError naming the first value of ``profile`` that is no item of ``enumeration``."""
     for index, v in enumerate(profile.values):
         if v not in items.values():
-            listed = ", ".join(f"{item} = {number}" for item, number in items.items())
-            raise ValueError(f"signal '{name}': value {index + 1} = {v!r} is not an item of {enumeration} "
-                             f"(its items: {listed})")
+            raise ValueError(not_an_item(f"signal '{name}': value {index + 1} = {v!r}", enumeration, items))
 
 
 def build_fmu(spec: ParticipantSpec, out: DocumentReader, infos: dict[str, FMUInfo]):

@@ -17,7 +17,14 @@ from pathlib import Path
 from typing import Any
 
 from cosim.description.run import Limits
-from cosim.documents.outputs import make_folder, open_new, refuse_link, replace_bytes, replace_text, write_text
+from cosim.documents.outputs import (
+    make_folder,
+    open_new,
+    refuse_link,
+    replace_bytes,
+    replace_text,
+    write_text,
+)
 from cosim.runtime.guard import InterruptOnSignals
 from cosim.runtime.lock import OutputLock
 from cosim.validate.baseline import (
@@ -28,7 +35,6 @@ from cosim.validate.baseline import (
     worst_excess,
 )
 from cosim.validate.criteria import evaluate
-from cosim.validate.owner import claim_folder, refuse_foreign
 from cosim.validate.execute import (
     DaskCluster,
     LocalWorkers,
@@ -39,6 +45,7 @@ from cosim.validate.execute import (
     run_local,
     warm_modules,
 )
+from cosim.validate.owner import claim_folder, refuse_foreign
 from cosim.validate.report import (
     Verdict,
     counts,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from cosim.documents.outputs import save_figure
+from cosim.documents.outputs import refuse_link, save_figure
 from cosim.errors import CosimError
 from cosim.validate.band import Tolerance
 from cosim.validate.baseline import RunComparison, compare_frames
@@ -71,7 +71,8 @@ def check_plot_path(plot: Path | str) -> None:
     path = Path(plot)
     if path.suffix.lower() != ".png":
         raise DiffError(f"--plot {plot}: the overlay is a PNG image: give a file name ending in .png")
-    folder = path.parent if str(path.parent) else Path(".")
+    folder = path.parent
+    refuse_link(path)  # LinkedOutputError now, not after the comparison
     if path.is_dir():
         raise DiffError(f"--plot {plot}: it is a folder; give a file name ending in .png")
     if not folder.is_dir():

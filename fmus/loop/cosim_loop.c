@@ -33,6 +33,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 #if !defined(_WIN32)
@@ -224,6 +225,53 @@ CL_EXPORT void cosim_loop_crash_note(int fd) {
     }
 #endif
 }
+
+/*
+ * Exits from inside an FMU (cosim/participants/exit_hook.py points an FMU library's bindings of
+ * exit, _exit, _Exit and quick_exit here). In cosim's own process the call goes to the handler
+ * Python registered (it keeps the rows, writes run.json and ends the process with exit code 1);
+ * in a child the FMU forked, where running Python could deadlock (the GIL may be held by a thread
+ * the child does not have), the call does what the FMU asked, in C. The process never returns
+ * into the FMU's noreturn call: if the handler returns, it ends with exit code 1.
+ */
+#if defined(__linux__)
+typedef void (*cl_exit_handler)(int kind, int status);
+static volatile cl_exit_handler exit_handler = NULL;
+static volatile pid_t exit_owner = 0;
+
+static void exit_through(int kind, int status) {
+    if (getpid() != exit_owner) {
+        if (kind == 0) exit(status);
+        _exit(status); /* _exit, _Exit, quick_exit: no handlers of the parent's run the child */
+    }
+    if (exit_handler != NULL) exit_handler(kind, status);
+    _exit(1);
+}
+
+static void redirected_exit(int status) { exit_through(0, status); }
+static void redirected__exit(int status) { exit_through(1, status); }
+static void redirected__Exit(int status) { exit_through(2, status); }
+static void redirected_quick_exit(int status) { exit_through(3, status); }
+
+typedef void (*cl_exit_function)(int status);
+
+/* The function an FMU's binding of exit (kind 0), _exit (1), _Exit (2) or quick_exit (3) is pointed at. */
+CL_EXPORT cl_exit_function cosim_exit_redirect(int kind) {
+    switch (kind) {
+    case 0: return redirected_exit;
+    case 1: return redirected__exit;
+    case 2: return redirected__Exit;
+    case 3: return redirected_quick_exit;
+    default: return NULL;
+    }
+}
+
+/* The handler of this process (its pid is the one whose exits go to the handler). */
+CL_EXPORT void cosim_exit_handler(cl_exit_handler handler) {
+    exit_owner = getpid();
+    exit_handler = handler;
+}
+#endif
 
 CL_EXPORT size_t cosim_loop_sizeof(int which) {
     switch (which) {

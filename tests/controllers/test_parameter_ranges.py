@@ -161,3 +161,17 @@ def test_ranges_read_the_interval_notation(text, inside, outside):
     assert all(r.contains(x) for x in inside) and not any(r.contains(x) for x in outside)
     with pytest.raises(ValueError, match="cannot read the range"):
         Range.parse("0 .. 1")
+
+
+def test_numpy_scalars_are_held_to_the_ranges_as_python_numbers():
+    """A config built from numpy values (a sweep script's np.linspace): np.float32('nan') is no
+    Python float, np.int64(-5) no int, and neither slips past the ranges."""
+    import numpy as np
+
+    from controllers.pi_speed import PISpeedConfig
+
+    with pytest.raises(ParameterError, match=r"'u_max' must be a number in \(-inf, inf\], got np.float32\(nan\)"):
+        PISpeedConfig(u_max=np.float32("nan"))
+    with pytest.raises(ParameterError, match=r"'kp' must be an integer >= 0, got np.int64\(-5\)"):
+        PISpeedConfig(kp=np.int64(-5))
+    assert PISpeedConfig(kp=np.float64(0.5)).kp == 0.5

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cosim_process import run
 from project import ROOT, require_module, require_program
 
 from cosim.cli import main
@@ -202,16 +203,6 @@ def test_export_ssp_warns_of_an_fmu_built_for_one_platform_only(cross_build, bui
         assert (message in report.warnings) == warned, report.warnings
 
 
-BUILD_INTO = """import sys
-from pathlib import Path
-
-import cosim.resources as resources
-
-resources.build_dir = lambda: Path(sys.argv[1])  # this test's folder, not the checkout's fmus/build
-from cosim.cli import main
-
-sys.exit(main(sys.argv[2:]))
-"""
 
 
 def test_a_cross_build_says_what_it_builds_in_a_log(tmp_path):
@@ -222,10 +213,8 @@ def test_a_cross_build_says_what_it_builds_in_a_log(tmp_path):
     require_module("lief", "checking the cross-built binaries")
     import os
 
-    done = subprocess.run([sys.executable, "-c", BUILD_INTO, str(tmp_path / "build"), "build-fmus",
-                           "VehicleLongitudinal", "--platforms", "native,aarch64-linux"],
-                          capture_output=True, text=True, timeout=900, cwd=ROOT,
-                          env={**os.environ, "COSIM_PROGRESS_INTERVAL": "2"})
+    done = run("build-fmus", "VehicleLongitudinal", "--platforms", "native,aarch64-linux", timeout=900,
+               build_dir=tmp_path / "build", env={**os.environ, "COSIM_PROGRESS_INTERVAL": "2"})
     assert done.returncode == 0, done.stderr
     lines = done.stderr.splitlines()
     for fmu in ("VehicleLongitudinal.fmu", "VehicleLongitudinal-fmi3.fmu"):
@@ -237,7 +226,6 @@ def test_a_cross_build_says_what_it_builds_in_a_log(tmp_path):
                          "compiling for aarch64-linux", "aarch64-linux", "built"], said
     assert "\r" not in done.stderr and "\x1b" not in done.stderr  # a log: no bar redrawn
     assert (tmp_path / "build" / "VehicleLongitudinal.fmu").is_file()
-    again = subprocess.run([sys.executable, "-c", BUILD_INTO, str(tmp_path / "build"), "build-fmus",
-                            "VehicleLongitudinal", "--platforms", "native,aarch64-linux"],
-                           capture_output=True, text=True, timeout=300, cwd=ROOT)
+    again = run("build-fmus", "VehicleLongitudinal", "--platforms", "native,aarch64-linux", timeout=300,
+                build_dir=tmp_path / "build")
     assert again.returncode == 0 and again.stderr == ""  # up to date: nothing to say

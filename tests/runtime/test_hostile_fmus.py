@@ -166,3 +166,40 @@ def test_check_ends_within_the_timeouts(hostile_fmus, tmp_path, spec, options, l
     assert ended.returncode == 1
     assert f"timeout: {limit} (initialising the participants); in progress: participant 'plant'" in ended.stderr
     assert spec.split()[0] in ended.stderr
+
+
+def test_a_child_the_fmu_forks_exits_as_the_fmu_asked(hostile_fmus, tmp_path):
+    """fork() and _exit(127) in the child (what an exec that failed does): the child's exit is the
+    FMU's business, not a crash of the run (the FMU aborts if its child did not end with 127)."""
+    out = tmp_path / "out"
+    ended = cosim("fmi2DoStep fork_exit 127 10", "run", plant_run(tmp_path, hostile_fmus["fmi2"]), "--out", str(out),
+                  "-q")
+    assert ended.returncode == 0, ended.stderr
+    assert "called _exit" not in ended.stderr
+    meta = run_json(out)
+    assert meta["status"] == "ok" and meta["rows_recorded"] == STEPS + 1
+    assert rows_on_disk(out) == (STEPS + 1, STEPS + 1)  # no row twice: the child wrote nothing
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_signal_stops_the_compiled_loop_at_the_next_step(hostile_fmus, tmp_path, signum, code):
+    """Every doStep takes a second: a chunk of 500 steps would outlast the guard's grace. The
+    signal stops the loop before its next step; the run ends as interrupted with its FMUs
+    terminated and freed, not by the hard stop."""
+    import subprocess as sp
+
+    from cosim_process import running, wait_for
+
+    out = tmp_path / "out"
+    process = sp.Popen(command("run", plant_run(tmp_path, hostile_fmus["fmi2"]), "--out", str(out), "-q"),
+                       stdout=sp.PIPE, stderr=sp.PIPE, text=True, cwd=ROOT,
+                       env=hostile_env("fmi2DoStep sleep 1 3", COSIM_LOOP="compiled"))
+    wait_for(lambda: running(out), what="the run to start")
+    time.sleep(3.5)
+    process.send_signal(signum)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == code, stderr
+    meta = run_json(out)
+    assert meta["status"] == "interrupted" and "stopped" not in meta  # ended by the run, not the hard stop
+    assert meta["loop"]["engine"] == "compiled" and 2 <= meta["steps_completed"] <= 8
+    assert meta["rows_recorded"] == meta["steps_completed"] + 1

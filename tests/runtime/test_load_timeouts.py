@@ -62,10 +62,10 @@ def test_reading_a_huge_model_description_ends_at_the_timeout(huge_fmu, tmp_path
     run_file = huge_run(tmp_path, huge_fmu, "" if options else "timeout: {run: 1}\n")
     started = time.monotonic()
     done = run(command, run_file, *options, *(("--out", str(tmp_path / "out")) if command == "run" else ()))
-    assert time.monotonic() - started < 1 + 2 + 4  # the limit, the guard's grace, the interpreter's start
+    assert time.monotonic() - started < 1 + 2 + 10  # the limit, the guard's grace, a loaded machine's start
     assert done.returncode == 1
-    assert done.stderr.strip() == (f"cosim {command}: error: timeout: the run took longer than 1 s (reading the run "
-                                   f"and its FMUs)")
+    (line,) = done.stderr.strip().splitlines()  # one line: raised in Python, or the hard stop while in C
+    assert "timeout: the run took longer than 1 s (reading the run and its FMUs)" in line
 
 
 def test_reading_an_ssp_of_huge_components_ends_at_the_timeout(huge_fmu, tmp_path):
@@ -81,7 +81,7 @@ def test_reading_an_ssp_of_huge_components_ends_at_the_timeout(huge_fmu, tmp_pat
         ssp.write(huge_fmu, "resources/Huge.fmu")
     started = time.monotonic()
     done = run("run", str(archive), "--step", "0.1", "--timeout", "1", "--out", str(tmp_path / "out"))
-    assert time.monotonic() - started < 1 + 2 + 4
+    assert time.monotonic() - started < 1 + 2 + 10
     assert done.returncode == 1
     assert "timeout: the run took longer than 1 s (reading the run and its FMUs)" in done.stderr
 

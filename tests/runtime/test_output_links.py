@@ -68,6 +68,23 @@ def test_a_run_writes_nothing_through_a_link_in_its_folder(built_fmus, tmp_path,
     assert not (out / "results.csv").is_file() or name == "results.csv"  # refused before anything is written
 
 
+@pytest.mark.parametrize("name", [".cosim.lock", "results.csv", "run.json", "results.png"])
+def test_a_hard_link_in_the_results_folder_keeps_the_other_file(built_fmus, tmp_path, name):
+    """A hard link (``cp -al`` snapshots, ``rsync --link-dest``) is one file under two names:
+    truncating it in place would change the file under its other name. A file cosim opens in place
+    (the lock, the figure) refuses it; the results and run.json are new files (the old name is
+    removed, or a temporary file renamed over it), never written through."""
+    outside, out = Outside(tmp_path), tmp_path / "out"
+    out.mkdir()
+    os.link(outside.victim, out / name)
+    done = run("run", str(DEMO), "--out", str(out), "--plot", "-q")
+    if name in (".cosim.lock", "results.png"):
+        assert done.returncode == 1 and f"cannot write {out / name}: it is one of 2 names of one file" in done.stderr
+    else:
+        assert done.returncode == 0, done.stderr
+    assert outside.victim.read_text() == PRECIOUS
+
+
 @pytest.mark.parametrize("kind", ["file", "dangling"])
 def test_the_plot_of_a_run_is_not_written_through_a_link(built_fmus, tmp_path, kind):
     outside, out = Outside(tmp_path), tmp_path / "out"
@@ -166,6 +183,8 @@ def test_diff_writes_its_overlay_through_no_link(built_fmus, tmp_path):
     done = run("diff", str(first), str(second), "--plot", str(link))
     assert "cannot write" in done.stderr and "symbolic link" in done.stderr and "Traceback" not in done.stderr
     assert outside.untouched()
+    early = run("diff", str(first), str(tmp_path / "missing"), "--plot", str(link))
+    assert "symbolic link" in early.stderr and "missing" not in early.stderr  # before either side is read
 
 
 # -- the helper itself: every writer goes through it ---------------------------------------------

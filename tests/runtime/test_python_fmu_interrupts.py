@@ -26,14 +26,14 @@ def busy_car(tmp_path_factory):
     return FmuBuilder.build_FMU(TEST_FMU_SOURCES / "BusyCar.py", dest=tmp_path_factory.mktemp("busy-car"))
 
 
-def busy_run(tmp_path, fmu, extra: str = "", hang_at: float = 1e300) -> str:
+def busy_run(tmp_path, fmu, extra: str = "", hang_at: float = 1e300, init_busy: float = 0.0) -> str:
     path = tmp_path / "busy.yaml"
     path.write_text(textwrap.dedent(f"""\
         kind: run
         name: busy
         time: {{start: 0, stop: 100, step: 0.1}}
         participants:
-          car: {{fmu: "{fmu}", parameters: {{busy: 0.05, hang_at: {hang_at}}}}}
+          car: {{fmu: "{fmu}", parameters: {{busy: 0.05, hang_at: {hang_at}, init_busy: {init_busy}}}}}
           road: {{source: {{u: {{profile: constant, value: 0.1}}}}}}
         connections:
           - {{from: road.u, to: car.u}}
@@ -43,7 +43,7 @@ def busy_run(tmp_path, fmu, extra: str = "", hang_at: float = 1e300) -> str:
 
 
 @pytest.mark.parametrize("loop", ["auto", "python"])
-@pytest.mark.parametrize("option", [("--timeout", "2"), ("--call-timeout", "0.02")])
+@pytest.mark.parametrize("option", [("--timeout", "5"), ("--call-timeout", "0.02")])  # 5 s: past loading, anywhere
 def test_a_timeout_inside_a_python_fmu_is_a_timeout(busy_car, tmp_path, loop, option):
     out = tmp_path / "out"
     done = run("run", busy_run(tmp_path, busy_car), "--out", str(out), "-q", *option,
@@ -74,8 +74,21 @@ def test_a_python_fmu_that_never_returns_ends_the_process_from_outside(busy_car,
     """Nothing can be raised inside the FMU's endless Python loop: the guard's hard stop ends the
     process after its grace, with the rows and the timeout record written."""
     out = tmp_path / "out"
-    done = run("run", busy_run(tmp_path, busy_car, hang_at=1.0), "--out", str(out), "-q", "--timeout", "3")
+    done = run("run", busy_run(tmp_path, busy_car, hang_at=1.0), "--out", str(out), "-q", "--call-timeout", "1")
     assert done.returncode == 1
     assert "the call did not return, so the process ends here" in done.stderr
     meta = run_json(out)
     assert meta["status"] == "timeout" and meta["steps_completed"] == 9 and meta["rows_recorded"] == 10
+
+
+def test_a_signal_while_check_initialises_a_python_fmu_is_not_lost(busy_car, tmp_path):
+    """Ctrl-C while a PythonFMU runs Python in its initialisation: no stepping loop takes the stop
+    up; the guard raises it when the initialisation ends. ``cosim check`` never says ok then."""
+    process = start("check", busy_run(tmp_path, busy_car, init_busy=3.0))
+    time.sleep(2.0)
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    # raised when the initialisation returns, or (on a slow machine, past the guard's grace) the
+    # process ended from outside: either way interrupted, never "ok"
+    assert "interrupted by SIGINT" in stderr and "ok (" not in stdout

@@ -10,6 +10,7 @@ import os
 import signal
 import textwrap
 import zipfile
+from pathlib import Path
 
 import pytest
 from cosim_process import run, start, wait_for
@@ -84,7 +85,7 @@ def test_a_killed_export_leaves_no_folder(built_fmus, tmp_path, tmpdir_env, how)
 def test_a_killed_native_build_leaves_no_folder(built_fmus, tmp_path, tmpdir_env):
     tmp, env = tmpdir_env
     process = start("export-controller", "longitudinal_mpc", str(tmp_path / "x.fmu"), "--platforms", "native",
-                    "--set", f"ny={11 + os.getpid() % 50}", env=env)  # a configuration not built before
+                    env=env, build_dir=tmp_path / "build")  # an empty build folder: it compiles
     wait_for(lambda: any(n.startswith("cosim-fmu-") for n in _left(tmp)), timeout=120, what="the C build")
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=120)
@@ -144,3 +145,34 @@ def test_the_sweep_leaves_live_and_foreign_folders(tmp_path, monkeypatch):
     assert scratch.sweep_stale() == [] and mine.is_dir() and foreign.is_dir()
     scratch.remove(mine)
     assert not mine.exists()
+
+
+def test_the_sweep_takes_only_the_folder_a_dead_maker_made(tmp_path, monkeypatch):
+    """The marker names the folder and its maker's start time: a user's copy of a dead process's
+    folder (cp -r, to look inside an unpacked FMU) stays; a folder whose maker's pid now belongs to
+    a process that started later is the dead maker's and goes."""
+    import json
+    import shutil
+    import socket
+    import subprocess
+    import tempfile
+
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    ended = subprocess.Popen(["true"])
+    ended.wait()  # a pid that no process has any more (a new one would take a while to get it)
+
+    def folder(name: str, pid: int, started) -> Path:
+        path = tmp_path / name
+        path.mkdir()
+        (path / scratch.OWNER_FILE).write_text(json.dumps({"host": socket.gethostname(), "pid": pid,
+                                                           "started": started, "folder": str(path)}))
+        return path
+
+    dead = folder("cosim-plant-dead", ended.pid, 1)
+    copy = tmp_path / "cosim-plant-copy"
+    shutil.copytree(dead, copy)
+    (copy / "my-notes.txt").write_text("mine")
+    reused = folder("cosim-plant-reused", os.getppid(), -1)  # alive, but not the process that made it
+    assert sorted(scratch.sweep_stale()) == sorted([dead, reused])
+    assert (copy / "my-notes.txt").read_text() == "mine"

@@ -40,7 +40,7 @@ def problems_of(capsys, *argv) -> str:
 def test_a_float_parameter_beyond_a_double_is_one_line_in_every_command(capsys, tmp_path, value):
     for command in (["check", "--static"], ["check"], ["run", "--out", str(tmp_path / "o"), "-q"]):
         err = problems_of(capsys, *command[:1], str(DEMO), *command[1:], "--set", f"plant.m={value}")
-        assert f"--set: plant.m: cannot read the value" in err and TOO_LARGE in err, err
+        assert "--set: plant.m: cannot read the value" in err and TOO_LARGE in err, err
         assert len(err.splitlines()) == 2 and len(err) < 400  # the number is not printed whole
 
 

@@ -12,14 +12,31 @@ from pathlib import Path
 
 from project import ROOT
 
+# ``cosim ARGS`` with the build folder (cosim.resources.build_dir) pointed at argv[1]: a test that
+# must build (not reuse the checkout's fmus/build) builds into a folder of its own.
+_BUILD_INTO = """import sys
+from pathlib import Path
 
-def command(*args: str) -> list[str]:
+import cosim.resources as resources
+
+resources.build_dir = lambda: Path(sys.argv[1])
+from cosim.cli import main
+
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def command(*args: str, build_dir: Path | None = None) -> list[str]:
+    """The argv of ``cosim ARGS`` (building into ``build_dir`` when given)."""
+    if build_dir is not None:
+        return [sys.executable, "-c", _BUILD_INTO, str(build_dir), *args]
     return [sys.executable, "-m", "cosim.cli", *args]
 
 
-def run(*args: str, timeout: float = 120, **kwargs) -> subprocess.CompletedProcess:
+def run(*args: str, timeout: float = 120, build_dir: Path | None = None, **kwargs) -> subprocess.CompletedProcess:
     """Run ``cosim ARGS`` to its end; stdout and stderr as text."""
-    return subprocess.run(command(*args), capture_output=True, text=True, timeout=timeout, cwd=ROOT, **kwargs)
+    return subprocess.run(command(*args, build_dir=build_dir), capture_output=True, text=True, timeout=timeout,
+                          cwd=ROOT, **kwargs)
 
 
 def _default_sigint() -> None:
@@ -28,10 +45,10 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def start(*args: str, **kwargs) -> subprocess.Popen:
+def start(*args: str, build_dir: Path | None = None, **kwargs) -> subprocess.Popen:
     """Start ``cosim ARGS`` in the background (stdout and stderr captured as text)."""
-    return subprocess.Popen(command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                            preexec_fn=_default_sigint, **kwargs)
+    return subprocess.Popen(command(*args, build_dir=build_dir), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=ROOT, preexec_fn=_default_sigint, **kwargs)
 
 
 def wait_for(condition, timeout: float = 60.0, what: str = "condition"):

@@ -7,9 +7,10 @@ environment says so:
 
     COSIM_HOSTILE="<FMI function> <action> [<argument> [<n>]]"
 
-misbehaves in the ``n``-th call (default the first) of that function: ``exit`` / ``_exit`` /
+misbehaves from the ``n``-th call (default the first) of that function on: ``exit`` / ``_exit`` /
 ``quick_exit`` with the argument as status, ``segfault``, ``abort``, ``sleep`` (for the argument
-in seconds, then return), ``hang`` (never return). One build serves every case; a test sets
+in seconds, then return), ``hang`` (never return), ``fork_exit`` (once: fork a child that ends
+with ``_exit(argument)``, and abort unless it ended so). One build serves every case; a test sets
 the variable for the ``cosim`` process it starts (:func:`hostile_env`).
 """
 
@@ -30,10 +31,13 @@ INJECTED = r"""
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/types.h>
+#include <sys/wait.h>
 #include <unistd.h>
 extern void quick_exit(int); /* C11; declared here for -std=c99 */
 static void cosim_hostile(const char *call) {
     static long calls = 0;
+    static int forked = 0;
     const char *spec = getenv("COSIM_HOSTILE");
     char name[64], action[32];
     long argument = 0, nth = 1;
@@ -45,6 +49,14 @@ static void cosim_hostile(const char *call) {
     if (strcmp(action, "segfault") == 0) *(volatile int *)0 = 1;
     if (strcmp(action, "abort") == 0) abort();
     if (strcmp(action, "sleep") == 0) sleep((unsigned)argument);
+    if (strcmp(action, "fork_exit") == 0 && !forked) { /* once: a child that ends with _exit(argument) */
+        pid_t child = fork();
+        int status = 0;
+        forked = 1;
+        if (child == 0) _exit((int)argument);
+        if (child < 0 || waitpid(child, &status, 0) != child || !WIFEXITED(status)
+            || WEXITSTATUS(status) != (int)argument) abort(); /* the child did not end as it asked */
+    }
     if (strcmp(action, "hang") == 0) for (;;) pause();
 }
 """
