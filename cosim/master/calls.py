@@ -75,13 +75,14 @@ compiled_probe: Callable[[], tuple[str, str] | None] | None = None
 # Python (a PythonFMU's slave, extracted with the FMU, and the pythonfmu package it imports), and
 # the functions that FMUs call back (the FMI logger). An exception raised there would reach the
 # FMU's C code, which turns it into fmi2Fatal or crashes; see :func:`in_foreign_code`.
-_foreign_folders: set[str] = set()
+_foreign_folders: set[str] = set()  # the extraction folders of FMUs loaded now
+_foreign_packages: set[str] = set()  # packages only such FMUs import (pythonfmu)
 _callback_codes: set[types.CodeType] = set()
 
 
 def foreign_code_folder(folder, inside: bool = True) -> None:
     """Python files below ``folder`` run inside FMU calls (a PythonFMU's extraction folder), or,
-    with ``inside=False``, no more (the folder is removed)."""
+    with ``inside=False``, no more (the FMU is freed, its folder removed)."""
     path = os.path.join(os.path.abspath(str(folder)), "")
     if inside:
         _foreign_folders.add(path)
@@ -89,8 +90,13 @@ def foreign_code_folder(folder, inside: bool = True) -> None:
         _foreign_folders.discard(path)
 
 
+def foreign_package(folder) -> None:
+    """Python files below ``folder`` (a package such as pythonfmu) run only inside FMU calls."""
+    _foreign_packages.add(os.path.join(os.path.abspath(str(folder)), ""))
+
+
 def embedded_python() -> bool:
-    """True once an FMU whose calls run Python (a PythonFMU) has been loaded in this process."""
+    """True while an FMU whose calls run Python (a PythonFMU) is loaded in this process."""
     return bool(_foreign_folders)
 
 
@@ -104,7 +110,7 @@ def in_foreign_code(frame: types.FrameType | None) -> bool:
     """True while the thread of ``frame`` runs Python code that a participant's C code called: a
     callback of :func:`callback`, or a file below a :func:`foreign_code_folder`. The run guard
     raises no exception there (the FMU would catch it): it waits for the call to return."""
-    folders = tuple(_foreign_folders)
+    folders = (*_foreign_folders, *_foreign_packages) if _foreign_folders else ()
     while frame is not None:
         code = frame.f_code
         if code in _callback_codes or (folders and code.co_filename.startswith(folders)):

@@ -30,7 +30,7 @@ import numpy as np
 from cosim.documents import scratch
 from cosim.errors import FMICallError, FMUError, TerminationRequested
 from cosim.master import exits
-from cosim.master.calls import callback, foreign_code_folder, label_calls
+from cosim.master.calls import callback, foreign_code_folder, foreign_package, label_calls
 from cosim.master.participant import Buffers, Variable
 from cosim.participants import fmu_pool
 from cosim.participants.exit_hook import redirect_exits
@@ -71,7 +71,7 @@ def _mark_embedded_python(unzip_dir: Path) -> None:
         spec = importlib.util.find_spec("pythonfmu")
         if spec is not None and spec.submodule_search_locations:
             for folder in spec.submodule_search_locations:
-                foreign_code_folder(folder)
+                foreign_package(folder)
         _PYTHONFMU_MARKED.append(True)
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from cosim.documents import scratch
+from cosim.master.calls import foreign_code_folder
 
 
 @dataclass
@@ -86,6 +87,7 @@ def clear() -> None:
                 entry.fmu.freeInstance()
             except Exception:  # noqa: BLE001 - best effort at shutdown
                 pass
+            foreign_code_folder(entry.unzip_dir, inside=False)  # freed: none of its Python runs any more
             scratch.remove(entry.unzip_dir)
     _free.clear()
 
