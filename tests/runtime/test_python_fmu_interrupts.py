@@ -12,6 +12,7 @@ import os
 import signal
 import textwrap
 import time
+from pathlib import Path
 
 import pytest
 from cosim_process import run, run_json, running, start, wait_for
@@ -92,3 +93,30 @@ def test_a_signal_while_check_initialises_a_python_fmu_is_not_lost(busy_car, tmp
     # raised when the initialisation returns, or (on a slow machine, past the guard's grace) the
     # process ended from outside: either way interrupted, never "ok"
     assert "interrupted by SIGINT" in stderr and "ok (" not in stdout
+
+
+def test_after_a_python_fmu_has_run_the_guard_still_interrupts_python_code(busy_car, tmp_path):
+    """Once the PythonFMU is freed, nothing of it runs: a labelled Python call in the same process
+    is interrupted at once again (the guard does not wait for a call that never returns)."""
+    from cosim.errors import RunTimeout
+    from cosim.master.calls import embedded_python, label_calls
+    from cosim.runner import run_system
+    from cosim.runtime.guard import RunGuard
+    from cosim.system import load_system
+
+    run_file = busy_run(tmp_path, busy_car)
+    Path(run_file).write_text(Path(run_file).read_text().replace("stop: 100", "stop: 0.3"))
+    result = run_system(load_system(run_file), None)
+    assert result.ok, result.error
+    assert not embedded_python()
+
+    class Spinner:
+        def spin(self):
+            while True:
+                pass
+
+    spinner = Spinner()
+    label_calls(spinner, "busy", {"spin": "compute"})
+    with pytest.raises(RunTimeout):
+        with RunGuard(None, 0.2, lambda: (0, 0.0), hard_stop=None):
+            spinner.spin()
