@@ -27,14 +27,14 @@ def busy_car(tmp_path_factory):
     return FmuBuilder.build_FMU(TEST_FMU_SOURCES / "BusyCar.py", dest=tmp_path_factory.mktemp("busy-car"))
 
 
-def busy_run(tmp_path, fmu, extra: str = "", hang_at: float = 1e300, init_busy: float = 0.0) -> str:
+def busy_run(tmp_path, fmu, extra: str = "", hang_at: float = 1e300, init_busy: float = 0.0, busy: float = 0.05) -> str:
     path = tmp_path / "busy.yaml"
     path.write_text(textwrap.dedent(f"""\
         kind: run
         name: busy
         time: {{start: 0, stop: 100, step: 0.1}}
         participants:
-          car: {{fmu: "{fmu}", parameters: {{busy: 0.05, hang_at: {hang_at}, init_busy: {init_busy}}}}}
+          car: {{fmu: "{fmu}", parameters: {{busy: {busy}, hang_at: {hang_at}, init_busy: {init_busy}}}}}
           road: {{source: {{u: {{profile: constant, value: 0.1}}}}}}
         connections:
           - {{from: road.u, to: car.u}}
@@ -44,17 +44,22 @@ def busy_run(tmp_path, fmu, extra: str = "", hang_at: float = 1e300, init_busy: 
 
 
 @pytest.mark.parametrize("loop", ["auto", "python"])
-@pytest.mark.parametrize("option", [("--timeout", "5"), ("--call-timeout", "0.02")])  # 5 s: past loading, anywhere
-def test_a_timeout_inside_a_python_fmu_is_a_timeout(busy_car, tmp_path, loop, option):
+@pytest.mark.parametrize("option, busy", [
+    (("--timeout", "5"), 0.05),         # 5 s: past loading, somewhere in the steps
+    (("--call-timeout", "1.5"), 3.0),   # in the first doStep (3 s of Python), never in the instantiation
+])
+def test_a_timeout_inside_a_python_fmu_is_a_timeout(busy_car, tmp_path, loop, option, busy):
     out = tmp_path / "out"
-    done = run("run", busy_run(tmp_path, busy_car), "--out", str(out), "-q", *option,
+    done = run("run", busy_run(tmp_path, busy_car, busy=busy), "--out", str(out), "-q", *option,
                env={**os.environ, "COSIM_LOOP": loop})
     assert done.returncode == 1, done.stderr  # never a segfault
     assert "fmi2Fatal" not in done.stderr
     meta = run_json(out)
     assert meta["status"] == "timeout" and meta["error"]["type"] == "RunTimeout"
     assert meta["error"]["participant"] == "car"
-    assert meta["rows_recorded"] == meta["steps_completed"] + 1  # the call timeout: in the first doStep
+    assert meta["rows_recorded"] == meta["steps_completed"] + 1 > 1  # stopped at a step's boundary
+    if busy > 1:  # the first doStep timed out, and ended the run after it
+        assert meta["steps_completed"] == 1 and meta["error"]["function"] == "fmi2DoStep"
 
 
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)])
