@@ -28,7 +28,7 @@ import math
 from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from functools import cached_property
+from functools import cached_property, partial
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -53,7 +53,7 @@ from controllers.lateral.reference import (
 )
 from controllers.lateral.stiffness_estimator import EstimatorTuning
 from controllers.qp import QPResult, QPSettings, QPSolver
-from controllers.ranges import INT32_MAX, Range, declared_range, ranged
+from controllers.ranges import INT32_MAX, declared_range, ranged
 
 __all__ = ["PAPER_WEIGHTS", "SET_DEFAULTS", "LateralMPC", "LateralMPCConfig"]
 
@@ -78,24 +78,12 @@ MAX_STIFFNESS_MODELS = 16  # model caches kept per estimated stiffness (the oper
 MAX_HORIZON = 1000  # prediction steps: the condensed QP's matrices are about 4N x 4N
 
 
-def _car(name: str) -> Range:
-    return declared_range(BicycleParameters, name)
-
-
-def _obstacle(name: str) -> Range:
-    return declared_range(Obstacle, name)
-
-
-def _kalman(name: str) -> Range:
-    return declared_range(KalmanCovariances, name)
-
-
-def _tuning(name: str) -> Range:
-    return declared_range(EstimatorTuning, name)
-
-
-def _solver(name: str) -> Range:
-    return declared_range(QPSettings, name)
+# The ranges the smaller configs declare for the fields passed on to them, by field name.
+_car = partial(declared_range, BicycleParameters)
+_obstacle = partial(declared_range, Obstacle)
+_kalman = partial(declared_range, KalmanCovariances)
+_tuning = partial(declared_range, EstimatorTuning)
+_solver = partial(declared_range, QPSettings)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import partial
 from typing import Literal
 
 import numpy as np
@@ -60,16 +61,10 @@ MAX_HORIZON = 1000  # prediction steps: the dense prediction matrices are ny x n
 _GRADES = Range(-math.pi / 2, math.pi / 2, True, True)  # [rad], the domain of Table I ([-90, 90] deg)
 
 
-def _bound(name: str) -> Range:
-    return declared_range(InputBounds, name)
-
-
-def _vehicle(name: str) -> Range:
-    return declared_range(VehicleParameters, name)
-
-
-def _solver(name: str) -> Range:
-    return declared_range(QPSettings, name)
+# The ranges the smaller configs declare for the fields passed on to them, by field name.
+_bound = partial(declared_range, InputBounds)
+_vehicle = partial(declared_range, VehicleParameters)
+_solver = partial(declared_range, QPSettings)
 
 
 @dataclass(frozen=True)
