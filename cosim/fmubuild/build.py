@@ -323,21 +323,24 @@ def _build(t: _Target, compiler: tuple[str, str], force: bool) -> BuildResult:
         return BuildResult(t.definition.name, t.fmi_version, t.path, False, t.input_hash, t.group, t.interface)
     stamp = _hash_file(t.path)
     started = time.perf_counter()
-    report(f"{t.path.name}: building for {', '.join(p.name for p in platforms)}")
+    cross = len(platforms) > 1 or platforms[0] != native_platform()  # zig: minutes, which must not look hung
+    if cross:  # a native build takes about a second: build-fmus lists it when done
+        report(f"{t.path.name}: building for {', '.join(p.name for p in platforms)}")
     with scratch.temporary(f"cosim-fmu-{t.definition.name}-") as tmp:
         stage = Path(tmp)
         for name, content in t.files.items():
             (stage / name).parent.mkdir(parents=True, exist_ok=True)
             (stage / name).write_bytes(content)
         binaries = _compile_platforms(t, compiler[0], stage, platforms)
-        if len(platforms) > 1 or platforms[0] != native_platform():
+        if cross:
             _check_binaries(t, stage, binaries)
         partial = t.path.with_name(f".{t.path.name}.{os.getpid()}.partial")
         _zip(stage, sorted([*t.files, *binaries]), partial)
         stamp.unlink(missing_ok=True)
         os.replace(partial, t.path)
     stamp.write_text(t.input_hash + "\n" + _platform_record(platforms) + "\n")
-    report(f"{t.path.name}: built in {time.perf_counter() - started:.1f} s")
+    if cross:
+        report(f"{t.path.name}: built in {time.perf_counter() - started:.1f} s")
     return BuildResult(t.definition.name, t.fmi_version, t.path, True, t.input_hash, t.group, t.interface)
 
 

@@ -1,8 +1,9 @@
 """What a long build says while it goes (issue 25 item 13): cross-compiling every plant for five
 platforms with zig takes minutes, and a command that says nothing for minutes looks hung.
 
-The builder calls :func:`report` with one line of text as each FMU and each platform's compile
-starts and finishes. Nothing is printed here: the command installs a callback with
+The builder calls :func:`report` with one line of text as each FMU of a cross build (zig, or
+several platforms) and each platform's compile starts and finishes; a native build, about a
+second an FMU, says nothing until ``cosim build-fmus`` lists what it built. Nothing is printed here: the command installs a callback with
 :func:`reporting` (``cosim``'s CLI prints the lines on stderr through
 :class:`cosim.runtime.progress.PreparationLines`), so this part needs no terminal code, and
 without a callback (the Python API, tests) a build is as quiet as before.

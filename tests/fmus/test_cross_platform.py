@@ -229,3 +229,6 @@ def test_a_cross_build_says_what_it_builds_in_a_log(tmp_path):
     again = run("build-fmus", "VehicleLongitudinal", "--platforms", "native,aarch64-linux", timeout=300,
                 build_dir=tmp_path / "build")
     assert again.returncode == 0 and again.stderr == ""  # up to date: nothing to say
+    native = run("build-fmus", "VehicleLongitudinal", "--force", timeout=300, build_dir=tmp_path / "native")
+    assert native.returncode == 0 and native.stderr == ""  # about a second an FMU: listed on stdout when done
+    assert "VehicleLongitudinal.fmu  (built)" in native.stdout
