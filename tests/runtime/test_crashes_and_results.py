@@ -7,6 +7,7 @@ import resource
 import signal
 import subprocess
 import textwrap
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -109,14 +110,20 @@ def _limit_file_size():
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes past the limit fail with EFBIG instead
 
 
-def test_a_full_disk_fails_the_run_cleanly_and_leaves_no_torn_line(built_fmus, tmp_path):
-    """RLIMIT_FSIZE makes every write past 300 kB fail, as a full disk does (EFBIG for ENOSPC)."""
+def _run_on_a_full_disk(fmu, tmp_path, formats: str = "[csv]") -> tuple[subprocess.CompletedProcess, Path]:
+    """A 20,000-step run under RLIMIT_FSIZE (every write past 300 kB fails, as on a full disk:
+    EFBIG for ENOSPC); the finished process and the results folder."""
     out = tmp_path / "out"
     path = tmp_path / "run.yaml"
-    path.write_text(f"time: {{start: 0, stop: 200, step: 0.01}}\nparticipants:\n"
-                    f"  plant: {{fmu: '{built_fmus['VehicleLongitudinal']}', parameters: {{u: 0.1}}}}\n")
+    path.write_text(f"time: {{start: 0, stop: 200, step: 0.01}}\noutput: {{format: {formats}}}\nparticipants:\n"
+                    f"  plant: {{fmu: '{fmu}', parameters: {{u: 0.1}}}}\n")
     done = subprocess.run(command("run", str(path), "--out", str(out), "-q"), capture_output=True, text=True,
                           cwd=ROOT, preexec_fn=_limit_file_size, timeout=120)
+    return done, out
+
+
+def test_a_full_disk_fails_the_run_cleanly_and_leaves_no_torn_line(built_fmus, tmp_path):
+    done, out = _run_on_a_full_disk(built_fmus["VehicleLongitudinal"], tmp_path)
     assert done.returncode == 1
     assert f"cannot write {out / 'results.csv'}: File too large" in done.stderr
     meta = run_json(out)
@@ -133,12 +140,7 @@ def test_after_a_full_disk_run_json_counts_what_reached_each_file(built_fmus, tm
     """CSV and Parquet filled to different points (the CSV file outgrows the limit first; the Parquet
     chunks are files of their own, whose merge then fails): run.json lists the files that are there
     and the rows each holds, never more than the disk has."""
-    out = tmp_path / "out"
-    path = tmp_path / "run.yaml"
-    path.write_text(f"time: {{start: 0, stop: 200, step: 0.01}}\noutput: {{format: [csv, parquet]}}\nparticipants:\n"
-                    f"  plant: {{fmu: '{built_fmus['VehicleLongitudinal']}', parameters: {{u: 0.1}}}}\n")
-    done = subprocess.run(command("run", str(path), "--out", str(out), "-q"), capture_output=True, text=True,
-                          cwd=ROOT, preexec_fn=_limit_file_size, timeout=120)
+    done, out = _run_on_a_full_disk(built_fmus["VehicleLongitudinal"], tmp_path, "[csv, parquet]")
     assert done.returncode == 1
     meta = run_json(out)
     csv_rows = len(pd.read_csv(out / "results.csv"))
